@@ -1,0 +1,534 @@
+"""Experiment configuration: TOML read with ``tomllib`` into frozen, validated dataclasses.
+
+Every key is documented in ``docs/configuration.md``. An unknown key, a wrong
+type or an out-of-range value raises :class:`~fatimp_nd.exceptions.ConfigError`
+naming its full key path, the value and what is allowed; loading never
+half-succeeds. Units are SI throughout: s, m, rad, N, N/m, N s/m, kg.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from .exceptions import ConfigError
+from .fat import RATE_NAMES
+from .profiles import Constant, Profile, profile_from_config
+from .task_space import AXES
+from .validate import (
+    as_bool,
+    as_float,
+    as_float_list,
+    as_int,
+    as_nonneg,
+    as_positive,
+    as_str,
+    as_table,
+    check_keys,
+    join,
+)
+
+TOP_KEYS = (
+    "name", "description", "simulation", "robot", "task", "axes", "contact", "fat",
+    "controller", "sensor", "metrics",
+)
+CONTROL_MODES = ("force", "position")
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Time grid. duration [s]; dt plant step [s]; control_dt controller period [s]
+    (an integer multiple of dt, zero-order hold); log_dt logging period [s].
+    """
+
+    duration: float = 1.0
+    dt: float = 1e-4
+    control_dt: float = 1e-4
+    log_dt: float = 1e-4
+    joint_limit_margin: float = 0.2  # [rad | m] beyond the URDF limits before the run stops
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Which robot: a URDF path or an example-robot-data name, its gravity and start state."""
+
+    urdf: Path | None = None
+    name: str | None = None
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    q0: tuple[float, ...] | None = None
+    v0: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class FreeSpaceGains:
+    """Free-space target impedance, eq. (24): M_d [kg], B_d [N s/m], K_d [N/m], K_f [-]."""
+
+    m_d: float = 1.0
+    b_d: float = 200.0
+    k_d: float = 10000.0
+    k_f: float = 1.0
+
+
+@dataclass(frozen=True)
+class ContactGains:
+    """Contact target, eq. (1): b_d [N s/m], k_d [N/m], k_f [-]; initial estimates
+    x_e' [m] and k_e' [N/m] (eq. 3, 5).
+    """
+
+    b_d: float
+    k_d: float
+    k_f: float
+    xe_estimate: float
+    ke_estimate: float
+
+
+@dataclass(frozen=True)
+class SurfaceConfig:
+    """The true surface along a force axis (simulator only): x_e(t) [m], k_e(t) [N/m],
+    damping [N s/m].
+    """
+
+    position: Profile
+    stiffness: Profile
+    damping: float = 0.0
+
+
+@dataclass(frozen=True)
+class FatConfig:
+    """FAT estimator settings (see ``fatimp_nd.fat``)."""
+
+    enabled: bool = True
+    terms: int = 11
+    period: float = 1.4  # [s]
+    time_origin: str = "contact"  # basis time measured from "contact" or from "start"
+    rates: tuple[float, ...] = (10.0, 1.0, 10.0, 0.1, 1.0, 0.1)  # RATE_NAMES order
+    freeze_out_of_contact: bool = False
+    leakage: float = 0.0  # sigma-modification [1/s]
+    max_weight_norm: float = math.inf  # projection bound per weight row
+
+
+@dataclass(frozen=True)
+class AxisConfig:
+    """One task axis: its control mode, targets and (force axes) environment."""
+
+    name: str
+    control: str
+    desired_position: Profile | None  # [m | rad]; None: hold the start value
+    free_space: FreeSpaceGains
+    desired_force: Profile | None = None  # [N]
+    contact: ContactGains | None = None
+    surface: SurfaceConfig | None = None
+    fat: FatConfig | None = None
+
+    @property
+    def is_force(self) -> bool:
+        """True for a force-controlled axis."""
+        return self.control == "force"
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The controlled frame and its axes, in a task frame rotated by ``rotation_rpy`` [rad]."""
+
+    frame: str
+    axes: tuple[AxisConfig, ...]
+    rotation_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Axis names in order."""
+        return tuple(a.name for a in self.axes)
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    """When the force axes switch from the free-space to the contact target.
+
+    detection: "scheduled" (at ``time`` [s], the paper's way) or "threshold"
+    (when the measured force exceeds ``threshold`` [N]); blend_time [s]: the
+    references are blended over this time with a C2 ramp (bumpless transfer).
+    """
+
+    detection: str = "scheduled"
+    time: float = 0.0833
+    threshold: float = 0.5
+    blend_time: float = 0.005
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The inner task-space law (eq. 25-29) and which reference generator runs on force axes."""
+
+    kind: str = "fat"
+    mode: str = "model_based"  # or "robust"
+    K: tuple[float, ...] | float = 50.0  # [N s/m] per axis, or one value
+    K1: Any = "auto"  # [kg]
+    K2: Any = "auto"  # [kg/m]
+    K3: Any = "auto"  # [N]
+    delta_z: float = 1e-3  # [m/s]
+    auto_margin: float = 1.5
+    xddot_r: str = "filtered"  # "filtered" | "zero"
+    force_derivative_cutoff: float = 300.0  # [Hz]
+    options: Mapping[str, Any] = field(default_factory=dict)  # kind-specific table
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Force sensor model: Gaussian noise std [N], bias [N], first-order filter cutoff [Hz]
+    (0 = none), random seed.
+    """
+
+    noise_std: float = 0.0
+    bias: float = 0.0
+    cutoff: float = 0.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """Metric windows: errors are reported over [window_start, window_end] [s]."""
+
+    window_start: float = 0.5
+    window_end: float = math.inf
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A whole run, as loaded from one TOML file."""
+
+    name: str
+    description: str
+    source: Path | None
+    simulation: SimulationConfig
+    robot: RobotConfig
+    task: TaskConfig
+    contact: ContactConfig
+    controller: ControllerConfig
+    sensor: SensorConfig
+    metrics: MetricsConfig
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def force_axes(self) -> tuple[AxisConfig, ...]:
+        """The force-controlled axes, in task order."""
+        return tuple(a for a in self.task.axes if a.is_force)
+
+    def with_changes(self, **sections: Any) -> Experiment:
+        """A copy with whole sections replaced (``dataclasses.replace``)."""
+        return replace(self, **sections)
+
+
+# ---------------------------------------------------------------------------- loading
+def load(path: str | Path) -> Experiment:
+    """Read and validate a TOML experiment file."""
+    path = Path(path)
+    if not path.is_file():
+        here = path.parent if path.parent.is_dir() else Path(".")
+        found = sorted(p.name for p in here.glob("*.toml"))
+        listing = f"; .toml files in {here}: {', '.join(found)}" if found else ""
+        raise ConfigError("", f"config file not found{listing}", source=str(path))
+    try:
+        with path.open("rb") as fh:
+            raw = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError("", f"not valid TOML ({e})", source=str(path)) from e
+    try:
+        return from_dict(raw, source=path)
+    except ConfigError as e:
+        if e.source is None:
+            raise ConfigError(e.path, e.message, source=str(path)) from None
+        raise
+
+
+def from_dict(raw: Mapping[str, Any], source: Path | None = None) -> Experiment:
+    """Validate a parsed TOML document; ``source`` resolves relative paths."""
+    check_keys(raw, TOP_KEYS, "", required=("robot", "task", "axes"))
+    base = source.parent if source is not None else Path(".")
+    name = as_str(raw.get("name", source.stem if source else "experiment"), "name")
+    description = as_str(raw.get("description", ""), "description")
+    sim = _simulation(raw.get("simulation", {}))
+    robot = _robot(raw["robot"], base)
+    fat_default = _fat(raw.get("fat", {}), "fat")
+    task = _task(raw["task"], raw["axes"], fat_default)
+    contact = _contact(raw.get("contact", {}))
+    controller = _controller(raw.get("controller", {}), len(task.axes))
+    sensor = _sensor(raw.get("sensor", {}))
+    metrics = _metrics(raw.get("metrics", {}), sim.duration)
+    if not any(a.is_force for a in task.axes) and "contact" in raw:
+        pass  # a pure motion task may still carry a [contact] table; it is unused
+    return Experiment(
+        name=name, description=description, source=source, simulation=sim, robot=robot,
+        task=task, contact=contact, controller=controller, sensor=sensor, metrics=metrics,
+        raw=raw,
+    )
+
+
+def _simulation(t: Any) -> SimulationConfig:
+    p = "simulation"
+    t = as_table(t, p)
+    check_keys(t, ("duration", "dt", "control_dt", "log_dt", "joint_limit_margin"), p)
+    d = SimulationConfig()
+    duration = as_positive(t.get("duration", d.duration), join(p, "duration"))
+    dt = as_positive(t.get("dt", d.dt), join(p, "dt"))
+    if dt > duration:
+        raise ConfigError(join(p, "dt"), f"got {dt}; must not exceed duration {duration}")
+    cdt = as_positive(t.get("control_dt", dt), join(p, "control_dt"))
+    ratio = cdt / dt
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        raise ConfigError(
+            join(p, "control_dt"), f"got {cdt}; must be an integer multiple (>= 1) of dt = {dt}"
+        )
+    ldt = as_positive(t.get("log_dt", cdt), join(p, "log_dt"))
+    lratio = ldt / dt
+    if abs(lratio - round(lratio)) > 1e-6 or round(lratio) < 1:
+        raise ConfigError(
+            join(p, "log_dt"), f"got {ldt}; must be an integer multiple (>= 1) of dt = {dt}"
+        )
+    margin = as_nonneg(t.get("joint_limit_margin", d.joint_limit_margin),
+                       join(p, "joint_limit_margin"))
+    return SimulationConfig(duration, dt, cdt, ldt, margin)
+
+
+def _robot(t: Any, base: Path) -> RobotConfig:
+    p = "robot"
+    t = as_table(t, p)
+    check_keys(t, ("urdf", "name", "gravity", "q0", "v0"), p)
+    if ("urdf" in t) == ("name" in t):
+        raise ConfigError(p, "give exactly one of 'urdf' (a path) or 'name' "
+                             "(an example-robot-data robot)")
+    urdf = None
+    if "urdf" in t:
+        rel = as_str(t["urdf"], join(p, "urdf"))
+        urdf = (base / rel).resolve() if not Path(rel).is_absolute() else Path(rel)
+        if not urdf.is_file():
+            where = urdf.parent if urdf.parent.is_dir() else base
+            found = sorted(x.name for x in where.glob("*.urdf"))
+            listing = f"; URDF files in {where}: {', '.join(found)}" if found else \
+                f"; no .urdf files in {where}"
+            raise ConfigError(join(p, "urdf"), f"file not found: {urdf}{listing}")
+    name = as_str(t["name"], join(p, "name")) if "name" in t else None
+    gravity = as_float_list(t.get("gravity", (0.0, 0.0, -9.81)), join(p, "gravity"), 3)
+    q0 = as_float_list(t["q0"], join(p, "q0")) if "q0" in t else None
+    v0 = as_float_list(t["v0"], join(p, "v0")) if "v0" in t else None
+    return RobotConfig(urdf, name, gravity, q0, v0)  # type: ignore[arg-type]
+
+
+def _free_space(t: Any, p: str, default: FreeSpaceGains) -> FreeSpaceGains:
+    t = as_table(t, p)
+    check_keys(t, ("m_d", "b_d", "k_d", "k_f"), p)
+    g = FreeSpaceGains(
+        m_d=as_positive(t.get("m_d", default.m_d), join(p, "m_d")),
+        b_d=as_positive(t.get("b_d", default.b_d), join(p, "b_d")),
+        k_d=as_positive(t.get("k_d", default.k_d), join(p, "k_d")),
+        k_f=as_nonneg(t.get("k_f", default.k_f), join(p, "k_f")),
+    )
+    if g.b_d**2 < 4.0 * g.m_d * g.k_d:
+        raise ConfigError(
+            p,
+            f"b_d^2 = {g.b_d**2:g} < 4 m_d k_d = {4 * g.m_d * g.k_d:g}: eq. (33) needs real "
+            f"lambda, gamma; use b_d >= {2 * math.sqrt(g.m_d * g.k_d):g} N s/m "
+            "(critically damped or more)",
+        )
+    return g
+
+
+def _fat(t: Any, p: str, default: FatConfig | None = None) -> FatConfig:
+    t = as_table(t, p)
+    check_keys(t, ("enabled", "terms", "period", "time_origin", "rates",
+                   "freeze_out_of_contact", "leakage", "max_weight_norm"), p)
+    d = default or FatConfig()
+    rates = list(d.rates)
+    if "rates" in t:
+        rt = as_table(t["rates"], join(p, "rates"))
+        check_keys(rt, RATE_NAMES, join(p, "rates"))
+        for k, v in rt.items():
+            rates[RATE_NAMES.index(k)] = as_nonneg(v, join(join(p, "rates"), k))
+    terms = as_int(t.get("terms", d.terms), join(p, "terms"), min=1, max=201)
+    if terms % 2 == 0:
+        raise ConfigError(join(p, "terms"), f"got {terms}; expected an odd number "
+                          "(1 constant + 2 per harmonic)")
+    mwn = t.get("max_weight_norm", d.max_weight_norm)
+    if mwn != math.inf:
+        mwn = as_positive(mwn, join(p, "max_weight_norm"))
+    return FatConfig(
+        enabled=as_bool(t.get("enabled", d.enabled), join(p, "enabled")),
+        terms=terms,
+        period=as_positive(t.get("period", d.period), join(p, "period")),
+        time_origin=as_str(t.get("time_origin", d.time_origin), join(p, "time_origin"),
+                           ("contact", "start")),
+        rates=tuple(rates),
+        freeze_out_of_contact=as_bool(t.get("freeze_out_of_contact", d.freeze_out_of_contact),
+                                      join(p, "freeze_out_of_contact")),
+        leakage=as_nonneg(t.get("leakage", d.leakage), join(p, "leakage")),
+        max_weight_norm=mwn,
+    )
+
+
+def _task(t: Any, axes_t: Any, fat_default: FatConfig) -> TaskConfig:
+    p = "task"
+    t = as_table(t, p)
+    check_keys(t, ("frame", "axes", "rotation_rpy", "free_space"), p, required=("frame", "axes"))
+    frame = as_str(t["frame"], join(p, "frame"))
+    names = t["axes"]
+    if not isinstance(names, list) or not names:
+        raise ConfigError(join(p, "axes"), f"expected a non-empty array of axis names from "
+                          f"{', '.join(AXES)}; got {names!r}")
+    for i, a in enumerate(names):
+        as_str(a, join(join(p, "axes"), i), AXES)
+    if len(set(names)) != len(names):
+        raise ConfigError(join(p, "axes"), f"an axis repeats: {names}")
+    rpy = as_float_list(t.get("rotation_rpy", (0.0, 0.0, 0.0)), join(p, "rotation_rpy"), 3)
+    fs_default = _free_space(t.get("free_space", {}), join(p, "free_space"), FreeSpaceGains())
+    axes_t = as_table(axes_t, "axes")
+    check_keys(axes_t, names, "axes")
+    axes = tuple(_axis(a, axes_t.get(a, {}), fs_default, fat_default) for a in names)
+    return TaskConfig(frame=frame, axes=axes, rotation_rpy=rpy)  # type: ignore[arg-type]
+
+
+def _axis(name: str, t: Any, fs_default: FreeSpaceGains, fat_default: FatConfig) -> AxisConfig:
+    p = f"axes.{name}"
+    t = as_table(t, p)
+    check_keys(t, ("control", "desired_position", "desired_force", "free_space", "contact",
+                   "environment", "fat"), p)
+    control = as_str(t.get("control", "position"), join(p, "control"), CONTROL_MODES)
+    if control == "force" and name.startswith("r"):
+        raise ConfigError(join(p, "control"), f"axis '{name}' is rotational: force (torque) "
+                          "control about a rotation axis is not supported; use 'position'")
+    xd = (profile_from_config(t["desired_position"], join(p, "desired_position"))
+          if "desired_position" in t else None)
+    fs = _free_space(t.get("free_space", {}), join(p, "free_space"), fs_default)
+    if control == "position":
+        for k in ("desired_force", "contact", "environment", "fat"):
+            if k in t:
+                raise ConfigError(join(p, k), f"only force-controlled axes take '{k}'; "
+                                  f"set {p}.control = \"force\" or remove it")
+        return AxisConfig(name, control, xd, fs)
+    for k in ("desired_force", "contact", "environment"):
+        if k not in t:
+            raise ConfigError(join(p, k), "missing: a force-controlled axis needs "
+                              "desired_force, contact and environment")
+    fd = profile_from_config(t["desired_force"], join(p, "desired_force"))
+    ct = as_table(t["contact"], join(p, "contact"))
+    cp = join(p, "contact")
+    check_keys(ct, ("b_d", "k_d", "k_f", "xe_estimate", "ke_estimate"), cp,
+               required=("b_d", "k_d", "k_f", "xe_estimate", "ke_estimate"))
+    contact = ContactGains(
+        b_d=as_positive(ct["b_d"], join(cp, "b_d")),
+        k_d=as_positive(ct["k_d"], join(cp, "k_d")),
+        k_f=as_nonneg(ct["k_f"], join(cp, "k_f")),
+        xe_estimate=as_float(ct["xe_estimate"], join(cp, "xe_estimate")),
+        ke_estimate=as_positive(ct["ke_estimate"], join(cp, "ke_estimate")),
+    )
+    et = as_table(t["environment"], join(p, "environment"))
+    ep = join(p, "environment")
+    check_keys(et, ("position", "stiffness", "damping"), ep, required=("position", "stiffness"))
+    stiff = profile_from_config(et["stiffness"], join(ep, "stiffness"))
+    if isinstance(stiff, Constant) and not stiff.value(0.0) > 0:
+        raise ConfigError(join(ep, "stiffness"), f"got {stiff.value(0.0)}; expected a "
+                          "stiffness > 0 N/m")
+    surface = SurfaceConfig(
+        position=profile_from_config(et["position"], join(ep, "position")),
+        stiffness=stiff,
+        damping=as_nonneg(et.get("damping", 0.0), join(ep, "damping")),
+    )
+    fat = _fat(t["fat"], join(p, "fat"), fat_default) if "fat" in t else fat_default
+    return AxisConfig(name, control, xd, fs, fd, contact, surface, fat)
+
+
+def _contact(t: Any) -> ContactConfig:
+    p = "contact"
+    t = as_table(t, p)
+    check_keys(t, ("detection", "time", "threshold", "blend_time"), p)
+    d = ContactConfig()
+    return ContactConfig(
+        detection=as_str(t.get("detection", d.detection), join(p, "detection"),
+                         ("scheduled", "threshold")),
+        time=as_nonneg(t.get("time", d.time), join(p, "time")),
+        threshold=as_positive(t.get("threshold", d.threshold), join(p, "threshold")),
+        blend_time=as_nonneg(t.get("blend_time", d.blend_time), join(p, "blend_time")),
+    )
+
+
+#: Controller kinds; baselines register themselves in ``fatimp_nd.controllers``.
+CONTROLLER_KINDS: list[str] = ["fat"]
+
+
+def _gain_vector(v: Any, p: str, m: int, allow_auto: bool) -> Any:
+    if allow_auto and v == "auto":
+        return "auto"
+    if isinstance(v, list):
+        vals = as_float_list(v, p, m)
+        for i, x in enumerate(vals):
+            as_nonneg(x, join(p, i))
+        return vals
+    what = "a number >= 0, an array with one per task axis" + (", or \"auto\"" if allow_auto
+                                                              else "")
+    if isinstance(v, str) or isinstance(v, bool) or not isinstance(v, int | float):
+        raise ConfigError(p, f"got {v!r}; expected {what}")
+    return as_nonneg(v, p)
+
+
+def _controller(t: Any, m: int) -> ControllerConfig:
+    p = "controller"
+    t = as_table(t, p)
+    from . import controllers  # noqa: F401  (registers the baseline kinds)
+
+    kinds = CONTROLLER_KINDS
+    kind = as_str(t.get("kind", "fat"), join(p, "kind"), kinds)
+    allowed = ["kind", "mode", "K", "K1", "K2", "K3", "delta_z", "auto_margin", "xddot_r",
+               "force_derivative_cutoff", *kinds]
+    check_keys(t, allowed, p)
+    d = ControllerConfig()
+    for k in kinds:
+        if k in t and k != kind:
+            raise ConfigError(join(p, k), f"options for '{k}' given but controller.kind is "
+                              f"'{kind}'")
+    options = as_table(t.get(kind, {}), join(p, kind))
+    return ControllerConfig(
+        kind=kind,
+        mode=as_str(t.get("mode", d.mode), join(p, "mode"), ("model_based", "robust")),
+        K=_gain_vector(t.get("K", d.K), join(p, "K"), m, False),
+        K1=_gain_vector(t.get("K1", d.K1), join(p, "K1"), m, True),
+        K2=_gain_vector(t.get("K2", d.K2), join(p, "K2"), m, True),
+        K3=_gain_vector(t.get("K3", d.K3), join(p, "K3"), m, True),
+        delta_z=as_positive(t.get("delta_z", d.delta_z), join(p, "delta_z")),
+        auto_margin=as_float(t.get("auto_margin", d.auto_margin), join(p, "auto_margin"),
+                             min=1.0),
+        xddot_r=as_str(t.get("xddot_r", d.xddot_r), join(p, "xddot_r"), ("filtered", "zero")),
+        force_derivative_cutoff=as_positive(
+            t.get("force_derivative_cutoff", d.force_derivative_cutoff),
+            join(p, "force_derivative_cutoff")),
+        options=dict(options),
+    )
+
+
+def _sensor(t: Any) -> SensorConfig:
+    p = "sensor"
+    t = as_table(t, p)
+    check_keys(t, ("noise_std", "bias", "cutoff", "seed"), p)
+    return SensorConfig(
+        noise_std=as_nonneg(t.get("noise_std", 0.0), join(p, "noise_std")),
+        bias=as_float(t.get("bias", 0.0), join(p, "bias")),
+        cutoff=as_nonneg(t.get("cutoff", 0.0), join(p, "cutoff")),
+        seed=as_int(t.get("seed", 0), join(p, "seed"), min=0),
+    )
+
+
+def _metrics(t: Any, duration: float) -> MetricsConfig:
+    p = "metrics"
+    t = as_table(t, p)
+    check_keys(t, ("window_start", "window_end"), p)
+    ws = as_nonneg(t.get("window_start", 0.5), join(p, "window_start"))
+    we = t.get("window_end", math.inf)
+    if we != math.inf:
+        we = as_positive(we, join(p, "window_end"))
+        if we <= ws:
+            raise ConfigError(join(p, "window_end"), f"got {we}; must exceed window_start {ws}")
+    if ws >= duration:
+        raise ConfigError(join(p, "window_start"),
+                          f"got {ws}; must be below simulation.duration = {duration}")
+    return MetricsConfig(ws, we)

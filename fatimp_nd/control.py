@@ -1,0 +1,305 @@
+"""The task-space controller: phases, references and the inner law (eq. 25-29).
+
+One :class:`TaskController` serves every controller kind: the kinds differ only
+in the contact-phase reference on force axes (a
+:class:`~fatimp_nd.impedance.ContactReference`), while free-space targets,
+phase switching, the inner law and ``tau = J^T F`` are shared.
+
+Inner law, per task axis, with Z = xdot - xdot_r (eq. 27):
+
+- ``model_based``: F = Lambda (xddot_r - Jdot v + J M^-1 nle) + F_e - K Z, i.e.
+  Lambda xddot_r + mu + p + F_e - K Z with mu + p = Lambda (J M^-1 nle - Jdot v)
+  computed exactly by Pinocchio; then Lambda Zdot = -K Z.
+- ``robust`` (the paper's eq. 25-26): F = F_s - K Z + F_e with
+  F_s,i = -(K1_i |xddot_r| + K2_i |xdot| |xdot_r| + K3_i) Z_i / (|Z_i| + delta_z),
+  and K1..K3 either given or ``auto``: bounds of |Lambda|, |C_x|/|xdot| and
+  |p| sampled over the joint box by Pinocchio (eq. 28-29), times a margin.
+
+The controller sees only t, q, v and the measured force (m,) along the task axes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from .config import Experiment
+from .exceptions import ConfigError
+from .impedance import ContactReference, FreeSpaceTarget, make_fat_target
+from .linalg import inv_small, smoothstep5
+from .robot import RobotModel
+from .task_space import TaskSpace, rpy_matrix
+
+PHASE_FREE, PHASE_BLEND, PHASE_CONTACT = 0, 1, 2
+
+
+def _vec(v, m: int) -> np.ndarray:
+    return np.full(m, float(v)) if np.isscalar(v) else np.asarray(v, dtype=float)
+
+
+class TaskController:
+    """FAT adaptive impedance control (or a baseline) in task space.
+
+    Args:
+        exp: the experiment (task, gains, contact switching).
+        robot: the robot model the controller uses (its own Data).
+        contact_reference: the force-axis reference; None builds the FAT one.
+    """
+
+    def __init__(self, exp: Experiment, robot: RobotModel,
+                 contact_reference: ContactReference | None = None):
+        self.exp = exp
+        task = exp.task
+        self.robot = robot
+        try:
+            robot.frame_id(task.frame)
+        except Exception as e:
+            raise ConfigError("task.frame", str(e)) from None
+        self.ts = TaskSpace(robot, task.frame, task.names, rpy_matrix(task.rotation_rpy))
+        m, nv = self.ts.m, robot.nv
+        if m > nv:
+            raise ConfigError("task.axes", f"{m} task axes but the robot has only {nv} joints "
+                              "(degrees of freedom); select at most that many axes")
+        self.m, self.nv = m, nv
+        self.dt = exp.simulation.control_dt
+        ax = task.axes
+        self.xd_prof = [a.desired_position for a in ax]
+        self.force_idx = np.array([i for i, a in enumerate(ax) if a.is_force], dtype=int)
+        self.n_f = int(self.force_idx.size)
+        self.fd_prof = [ax[i].desired_force for i in self.force_idx]
+        fs = [a.free_space for a in ax]
+        self.free = FreeSpaceTarget([g.m_d for g in fs], [g.b_d for g in fs],
+                                    [g.k_d for g in fs], [g.k_f for g in fs])
+        c = exp.contact
+        self.detection = c.detection
+        self.t_contact_sched = c.time
+        self.threshold = c.threshold
+        self.blend = c.blend_time
+        if contact_reference is None and self.n_f:
+            contact_reference = make_fat_target([ax[i] for i in self.force_idx], c.threshold)
+        self.cref = contact_reference
+        fat0 = ax[self.force_idx[0]].fat if self.n_f else None
+        self.time_origin = fat0.time_origin if fat0 else "contact"
+        cc = exp.controller
+        self.mode = cc.mode
+        self.K = _vec(cc.K, m)
+        self.delta_z = cc.delta_z
+        self.feedforward = cc.xddot_r == "filtered"
+        self.wc = 2.0 * math.pi * cc.force_derivative_cutoff
+        if self.mode == "robust":
+            self.K1, self.K2, self.K3 = self._robust_gains(cc)
+        # state and work arrays (preallocated; the step allocates nothing big)
+        self.xd = np.zeros(m)
+        self.xd_d = np.zeros(m)
+        self.xd_dd = np.zeros(m)
+        self.e = np.zeros(m)
+        self.edot = np.zeros(m)
+        self.e_f = np.zeros(m)  # free-space force error (force axes, f - f_d)
+        self.xdot_r = np.zeros(m)
+        self.xddot_r = np.zeros(m)
+        self.Z = np.zeros(m)
+        self.F = np.zeros(m)
+        self.tau = np.zeros(nv)
+        self.Minv = np.zeros((nv, nv))
+        self.JMinv = np.zeros((m, nv))
+        self.Linv = np.zeros((m, m))
+        self.Lam = np.zeros((m, m))
+        self.h = np.zeros(m)
+        self._w = np.zeros(m)
+        n = self.n_f
+        self.fd = np.zeros(n)
+        self.fd_d = np.zeros(n)
+        self.fd_dd = np.zeros(n)
+        self.f_filt = np.zeros(n)
+        self.fdot = np.zeros(n)
+        self.in_contact = np.zeros(n, dtype=bool)
+        self.t_start = np.full(n, math.inf)
+        self.tau_c = np.zeros(n)
+        self.phase = np.zeros(n, dtype=int)
+        self.s = np.zeros(n)
+        self.sdot = np.zeros(n)
+        self._xf = np.zeros(n)
+        self._vf = np.zeros(n)
+        self._ff = np.zeros(n)
+        self.saturations = 0
+        self.reset()
+
+    # ------------------------------------------------------------------ setup
+    def _robust_gains(self, cc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        need = [k for k, v in (("K1", cc.K1), ("K2", cc.K2), ("K3", cc.K3)) if v == "auto"]
+        bounds = auto_bounds(self.robot, self.ts) if need else None
+        out = []
+        for i, (name, v) in enumerate((("K1", cc.K1), ("K2", cc.K2), ("K3", cc.K3))):
+            if v == "auto":
+                out.append(np.full(self.m, cc.auto_margin * bounds[i]))
+            else:
+                out.append(_vec(v, self.m))
+            del name
+        return out[0], out[1], out[2]
+
+    def reset(self) -> None:
+        """Back to the state before the run (filters, weights, phases)."""
+        self.free.reset()
+        if self.cref is not None:
+            self.cref.reset()
+        self.in_contact[:] = False
+        self.t_start[:] = math.inf
+        self.phase[:] = PHASE_FREE
+        self.f_filt[:] = 0.0
+        self.fdot[:] = 0.0
+        self.saturations = 0
+        self._first = True
+
+    # ------------------------------------------------------------------ step
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, f_meas: np.ndarray) -> np.ndarray:
+        """Joint torques (nv,) [N m] from time t [s], state (q, v) and the measured force.
+
+        Args:
+            f_meas: (m,) measured force the robot exerts along each task axis [N].
+        """
+        ts, dt = self.ts, self.dt
+        data = ts.update(q, v)
+        x, xdot = ts.x, ts.xdot
+        # desired positions (free-space targets) -------------------------------------
+        xd, xd_d, xd_dd = self.xd, self.xd_d, self.xd_dd
+        if self._first:
+            self._x0 = x.copy()
+            self._first = False
+        for i, p in enumerate(self.xd_prof):
+            if p is None:
+                xd[i], xd_d[i], xd_dd[i] = self._x0[i], 0.0, 0.0
+            else:
+                xd[i], xd_d[i], xd_dd[i] = p.eval(t)
+        np.subtract(x, xd, out=self.e)
+        np.subtract(xdot, xd_d, out=self.edot)
+        # force axes: desired force, filtered force derivative, phase -----------------
+        fi = self.force_idx
+        e_f = self.e_f
+        if self.n_f:
+            ff = self._ff
+            ff[:] = f_meas[fi]
+            for k, p in enumerate(self.fd_prof):
+                self.fd[k], self.fd_d[k], self.fd_dd[k] = p.eval(t)
+            # dirty derivative: fdot = wc (f - f_filt), f_filt' = fdot
+            np.subtract(ff, self.f_filt, out=self.fdot)
+            self.fdot *= self.wc
+            a = min(self.wc * dt, 1.0)
+            self.f_filt += (ff - self.f_filt) * a
+            e_f[fi] = ff - self.fd
+            self._phases(t, ff)
+        self.free.step(self.e, self.edot, xd_d, xd_dd, e_f, dt)
+        self.xdot_r[:] = self.free.xdot_r
+        self.xddot_r[:] = self.free.xddot_r
+        if self.n_f and self.in_contact.any():
+            cr = self.cref
+            np.subtract(t, self.t_start, out=self.tau_c)
+            np.maximum(self.tau_c, 0.0, out=self.tau_c)
+            tau_b = self.tau_c if self.time_origin == "contact" else np.full(self.n_f, t)
+            self._xf[:] = x[fi]
+            self._vf[:] = xdot[fi]
+            cr.step(t, tau_b, self._xf, self._vf, self._ff, self.fdot, self.fd, self.fd_d,
+                    self.fd_dd, self.in_contact, self.feedforward, dt)
+            s, sd = self.s, self.sdot
+            vr_f = self.xdot_r[fi]
+            ar_f = self.xddot_r[fi]
+            self.xdot_r[fi] = (1.0 - s) * vr_f + s * cr.xdot_r
+            self.xddot_r[fi] = (1.0 - s) * ar_f + s * cr.xddot_r + sd * (cr.xdot_r - vr_f)
+        np.subtract(xdot, self.xdot_r, out=self.Z)
+        return self._inner(data, f_meas)
+
+    def _phases(self, t: float, f: np.ndarray) -> None:
+        ic = self.in_contact
+        if not ic.all():
+            if self.detection == "scheduled":
+                new = (~ic) & (t >= self.t_contact_sched)
+            else:
+                new = (~ic) & (f > self.threshold)
+            if new.any():
+                ic |= new
+                self.t_start[new] = t
+        for k in range(self.n_f):
+            if not ic[k]:
+                self.s[k] = self.sdot[k] = 0.0
+                self.phase[k] = PHASE_FREE
+            elif self.blend > 0.0:
+                u = (t - self.t_start[k]) / self.blend
+                s, ds = smoothstep5(u)
+                self.s[k], self.sdot[k] = s, ds / self.blend
+                self.phase[k] = PHASE_CONTACT if u >= 1.0 else PHASE_BLEND
+            else:
+                self.s[k], self.sdot[k] = 1.0, 0.0
+                self.phase[k] = PHASE_CONTACT
+
+    def _inner(self, data: pin.Data, f_meas: np.ndarray) -> np.ndarray:
+        ts, F, w = self.ts, self.F, self._w
+        J = ts.J
+        if self.mode == "model_based" or self.nv > self.m:
+            pin.cholesky.decompose(self.robot.model, data)  # uses data.M from computeAllTerms
+            Minv = pin.cholesky.computeMinv(self.robot.model, data)
+            np.matmul(J, Minv, out=self.JMinv)
+            np.matmul(self.JMinv, J.T, out=self.Linv)
+            inv_small(self.Linv, self.Lam)
+        if self.mode == "model_based":
+            np.matmul(self.JMinv, data.nle, out=self.h)
+            np.subtract(self.xddot_r, ts.Jdv, out=w)
+            w += self.h
+            np.matmul(self.Lam, w, out=F)
+        else:
+            nx = math.sqrt(float(ts.xdot @ ts.xdot))
+            nvr = math.sqrt(float(self.xdot_r @ self.xdot_r))
+            nar = math.sqrt(float(self.xddot_r @ self.xddot_r))
+            np.multiply(self.K1, nar, out=F)
+            F += self.K2 * (nx * nvr)
+            F += self.K3
+            np.abs(self.Z, out=w)
+            w += self.delta_z
+            np.divide(self.Z, w, out=w)
+            F *= w
+            np.negative(F, out=F)
+        np.multiply(self.K, self.Z, out=w)
+        F -= w
+        F += f_meas
+        np.matmul(J.T, F, out=self.tau)
+        return self.tau
+
+
+def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
+                seed: int = 0, min_sigma: float = 0.05) -> tuple[float, float, float]:
+    """Bounds of eq. (29) sampled over the joint box: max |Lambda|, |C_x|/|xdot|, |p|.
+
+    Samples q uniformly within the URDF joint limits (continuous joints in
+    [-pi, pi]), skips configurations whose task Jacobian has a smallest
+    singular value below ``min_sigma`` times its largest (near singular), and
+    returns spectral-norm maxima: [kg], [kg/m], [N].
+    """
+    model = robot.model
+    data = model.createData()
+    rng = np.random.default_rng(seed)
+    lo = np.where(np.isfinite(model.lowerPositionLimit), model.lowerPositionLimit, -np.pi)
+    hi = np.where(np.isfinite(model.upperPositionLimit), model.upperPositionLimit, np.pi)
+    kM = kC = kG = 0.0
+    for _ in range(n_samples):
+        q = lo + (hi - lo) * rng.random(model.nq)
+        ts.update_kinematics(q, np.zeros(model.nv))
+        J = ts.J.copy()
+        sv = np.linalg.svd(J, compute_uv=False)
+        if sv[-1] < min_sigma * sv[0]:
+            continue
+        Minv = pin.computeMinverse(model, data, q)
+        Lam = np.linalg.inv(J @ Minv @ J.T)
+        Jsharp_T = Lam @ J @ Minv  # (m, nv) dynamically consistent J^{#T}
+        g = pin.computeGeneralizedGravity(model, data, q)
+        kM = max(kM, np.linalg.norm(Lam, 2))
+        kG = max(kG, np.linalg.norm(Jsharp_T @ g))
+        # C_x xdot = Jsharp^T (C v) - Lam Jdot v, quadratic in v: sample unit task velocities
+        for _k in range(3):
+            xd = rng.standard_normal(ts.m)
+            xd /= np.linalg.norm(xd)
+            v = np.linalg.pinv(J) @ xd
+            ts.update_kinematics(q, v)
+            cv = pin.nonLinearEffects(model, data, q, v) - g
+            mu = Jsharp_T @ cv - Lam @ ts.Jdv
+            kC = max(kC, np.linalg.norm(mu))  # |C_x(q, xdot) xdot| with |xdot| = 1
+    return kM, kC, kG

@@ -1,0 +1,677 @@
+"""Scalar time profiles with analytic first and second derivatives.
+
+A profile describes one scalar quantity over time: a desired force f_d(t) [N],
+a desired position x_d(t) [m], a surface position x_e(t) [m] or a surface
+stiffness k_e(t) [N/m]. Every parameter of a profile has the unit of the quantity
+it describes (or that unit per second for slopes); times are in seconds.
+
+Profiles are evaluated in the control loop (10^4 to 10^5 calls per simulated
+second), so they are plain Python scalar code on :mod:`math`, with ``__slots__``
+and no allocation beyond the tuple :meth:`Profile.eval` returns.
+
+At a breakpoint (ramp ends, step time, piecewise starts, triangle corners) the
+derivatives returned are the right-hand derivatives, i.e. those of the piece that
+starts there. A step's jump contributes nothing to the derivatives.
+
+Profiles are built in code with the constructors below (which raise
+:class:`ValueError` on bad arguments), or from a TOML value with
+:func:`profile_from_config` (which raises
+:class:`~fatimp_nd.exceptions.ConfigError` naming the key path). The TOML forms
+are documented in ``docs/profiles.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from bisect import bisect_right
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from .exceptions import ConfigError
+from .validate import as_float, as_positive, as_str, as_table, check_keys, join
+
+__all__ = [
+    "Constant",
+    "Linear",
+    "Piecewise",
+    "Profile",
+    "Ramp",
+    "Sine",
+    "Step",
+    "Sum",
+    "Triangle",
+    "profile_from_config",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+
+def _finite(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise ValueError if not a finite real number."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{name} must be a number, got {type(value).__name__} {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return x
+
+
+def _positive(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise ValueError if not finite and > 0."""
+    x = _finite(name, value)
+    if x <= 0.0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    return x
+
+
+class Profile(ABC):
+    """A scalar function of time with analytic first and second derivatives.
+
+    Subclasses list their defining parameters in ``_params``; equality, hashing
+    and ``repr`` are based on those.
+    """
+
+    __slots__ = ()
+    _params: tuple[str, ...] = ()
+
+    @abstractmethod
+    def value(self, t: float) -> float:
+        """Value at time ``t`` [s], in the unit of the quantity described."""
+
+    @abstractmethod
+    def d1(self, t: float) -> float:
+        """First time derivative at ``t`` [unit/s]."""
+
+    @abstractmethod
+    def d2(self, t: float) -> float:
+        """Second time derivative at ``t`` [unit/s^2]."""
+
+    def eval(self, t: float) -> tuple[float, float, float]:
+        """Return ``(value, d1, d2)`` at ``t``; subclasses share the work between them."""
+        return self.value(t), self.d1(t), self.d2(t)
+
+    @abstractmethod
+    def to_config(self) -> dict[str, Any] | float:
+        """Return a TOML-serialisable form that :func:`profile_from_config` reads back."""
+
+    def _key(self) -> tuple[Any, ...]:
+        return tuple(getattr(self, name) for name in self._params)
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return self._key() == other._key()  # type: ignore[attr-defined]
+
+    def __hash__(self) -> int:
+        return hash((type(self).__name__, self._key()))
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{name}={getattr(self, name)!r}" for name in self._params)
+        return f"{type(self).__name__}({args})"
+
+
+class Constant(Profile):
+    """``value`` at all times.
+
+    Args:
+        value: the constant [unit].
+    """
+
+    __slots__ = ("_v",)
+    _params = ("_v",)
+
+    def __init__(self, value: float):
+        self._v = _finite("value", value)
+
+    def __repr__(self) -> str:
+        return f"Constant({self._v!r})"
+
+    def value(self, t: float) -> float:
+        """Value at ``t`` [unit]."""
+        return self._v
+
+    def d1(self, t: float) -> float:
+        """First derivative: 0."""
+        return 0.0
+
+    def d2(self, t: float) -> float:
+        """Second derivative: 0."""
+        return 0.0
+
+    def eval(self, t: float) -> tuple[float, float, float]:
+        """Return ``(value, 0, 0)``."""
+        return self._v, 0.0, 0.0
+
+    def to_config(self) -> float:
+        """Return the bare number."""
+        return self._v
+
+
+class Linear(Profile):
+    """``offset + slope * (t - t0)``.
+
+    Args:
+        slope: rate of change [unit/s].
+        offset: value at ``t0`` [unit].
+        t0: reference time [s].
+    """
+
+    __slots__ = ("slope", "offset", "t0")
+    _params = ("slope", "offset", "t0")
+
+    def __init__(self, slope: float, offset: float = 0.0, t0: float = 0.0):
+        self.slope = _finite("slope", slope)
+        self.offset = _finite("offset", offset)
+        self.t0 = _finite("t0", t0)
+
+    def value(self, t: float) -> float:
+        """Value at ``t`` [unit]."""
+        return self.offset + self.slope * (t - self.t0)
+
+    def d1(self, t: float) -> float:
+        """First derivative: the slope [unit/s]."""
+        return self.slope
+
+    def d2(self, t: float) -> float:
+        """Second derivative: 0."""
+        return 0.0
+
+    def eval(self, t: float) -> tuple[float, float, float]:
+        """Return ``(value, d1, d2)`` at ``t``."""
+        return self.offset + self.slope * (t - self.t0), self.slope, 0.0
+
+    def to_config(self) -> dict[str, Any]:
+        """Return the TOML table form."""
+        return {"type": "linear", "slope": self.slope, "offset": self.offset, "t0": self.t0}
+
+
+class Ramp(Profile):
+    """``v0`` before ``t0``, linear from ``v0`` to ``v1`` on ``[t0, t1]``, ``v1`` after.
+
+    The derivative is the slope on ``[t0, t1)`` and 0 elsewhere (so 0 at ``t1``);
+    the second derivative is 0.
+
+    Args:
+        t0: ramp start [s].
+        t1: ramp end [s], > ``t0``.
+        v0: value up to ``t0`` [unit].
+        v1: value from ``t1`` on [unit].
+    """
+
+    __slots__ = ("t0", "t1", "v0", "v1", "_slope")
+    _params = ("t0", "t1", "v0", "v1")
+
+    def __init__(self, t0: float, t1: float, v0: float, v1: float):
+        self.t0 = _finite("t0", t0)
+        self.t1 = _finite("t1", t1)
+        self.v0 = _finite("v0", v0)
+        self.v1 = _finite("v1", v1)
+        if not self.t1 > self.t0:
+            raise ValueError(f"t1 must be > t0 = {self.t0!r}, got {t1!r}")
+        self._slope = (self.v1 - self.v0) / (self.t1 - self.t0)
+
+    def value(self, t: float) -> float:
+        """Value at ``t`` [unit]."""
+        if t < self.t0:
+            return self.v0
+        if t < self.t1:
+            return self.v0 + self._slope * (t - self.t0)
+        return self.v1
+
+    def d1(self, t: float) -> float:
+        """First derivative at ``t`` [unit/s]."""
+        return self._slope if self.t0 <= t < self.t1 else 0.0
+
+    def d2(self, t: float) -> float:
+        """Second derivative: 0."""
+        return 0.0
+
+    def eval(self, t: float) -> tuple[float, float, float]:
+        """Return ``(value, d1, d2)`` at ``t``."""
+        if t < self.t0:
+            return self.v0, 0.0, 0.0
+        if t < self.t1:
+            return self.v0 + self._slope * (t - self.t0), self._slope, 0.0
+        return self.v1, 0.0, 0.0
+
+    def to_config(self) -> dict[str, Any]:
+        """Return the TOML table form."""
+        return {"type": "ramp", "t0": self.t0, "t1": self.t1, "v0": self.v0, "v1": self.v1}
+
+
+class Sine(Profile):
+    """``offset + amplitude * sin(2*pi*(t - t0)/period + phase)``.
+
+    Args:
+        amplitude: peak deviation from ``offset`` [unit].
+        period: period [s], > 0.
+        offset: mean value [unit].
+        t0: time origin [s].
+        phase: phase at ``t0`` [rad].
+    """
+
+    __slots__ = ("amplitude", "period", "offset", "t0", "phase", "_w", "_aw", "_aww")
+    _params = ("amplitude", "period", "offset", "t0", "phase")
+
+    def __init__(
+        self,
+        amplitude: float,
+        period: float,
+        offset: float = 0.0,
+        t0: float = 0.0,
+        phase: float = 0.0,
+    ):
+        self.amplitude = _finite("amplitude", amplitude)
+        self.period = _positive("period", period)
+        self.offset = _finite("offset", offset)
+        self.t0 = _finite("t0", t0)
+        self.phase = _finite("phase", phase)
+        self._w = _TWO_PI / self.period
+        self._aw = self.amplitude * self._w
+        self._aww = -self._aw * self._w
+
+    def value(self, t: float) -> float:
+        """Value at ``t`` [unit]."""
+        return self.offset + self.amplitude * math.sin(self._w * (t - self.t0) + self.phase)
+
+    def d1(self, t: float) -> float:
+        """First derivative at ``t`` [unit/s]."""
+        return self._aw * math.cos(self._w * (t - self.t0) + self.phase)
+
+    def d2(self, t: float) -> float:
+        """Second derivative at ``t`` [unit/s^2]."""
+        return self._aww * math.sin(self._w * (t - self.t0) + self.phase)
+
+    def eval(self, t: float) -> tuple[float, float, float]:
+        """Return ``(value, d1, d2)`` at ``t``."""
+        arg = self._w * (t - self.t0) + self.phase
+        s = math.sin(arg)
+        return self.offset + self.amplitude * s, self._aw * math.cos(arg), self._aww * s
+
+    def to_config(self) -> dict[str, Any]:
+        """Return the TOML table form."""
+        return {
+            "type": "sine",
+            "amplitude": self.amplitude,
+            "period": self.period,
+            "offset": self.offset,
+            "t0": self.t0,
+            "phase": self.phase,
+        }
+
+
+class Step(Profile):
+    """``before`` for ``t < t0``, ``after`` for ``t >= t0``; derivatives are 0.
+
+    Args:
+        t0: step time [s].
+        before: value before ``t0`` [unit].
+        after: value from ``t0`` on [unit].
+    """
+
+    __slots__ = ("t0", "before", "after")
+    _params = ("t0", "before", "after")
+
+    def __init__(self, t0: float, before: float, after: float):
+        self.t0 = _finite("t0", t0)
+        self.before = _finite("before", before)
+        self.after = _finite("after", after)
+
+    def value(self, t: float) -> float:
+        """Value at ``t`` [unit]."""
+        return self.before if t < self.t0 else self.after
+
+    def d1(self, t: float) -> float:
+        """First derivative: 0."""
+        return 0.0
+
+    def d2(self, t: float) -> float:
+        """Second derivative: 0."""
+        return 0.0
+
+    def eval(self, t: float) -> tuple[float, float, float]:
+        """Return ``(value, 0, 0)``."""
+        return (self.before if t < self.t0 else self.after), 0.0, 0.0
+
+    def to_config(self) -> dict[str, Any]:
+        """Return the TOML table form."""
+        return {"type": "step", "t0": self.t0, "before": self.before, "after": self.after}
+
+
+class Triangle(Profile):
+    """Symmetric triangle wave between ``offset - amplitude`` and ``offset + amplitude``.
+
+    Equal to ``offset`` at ``t0`` and rising, ``offset + amplitude`` at
+    ``t0 + period/4``, ``offset - amplitude`` at ``t0 + 3*period/4``. The
+    derivative is ``+-4*amplitude/period`` (the falling value at a peak, the
+    rising value at a trough); the second derivative is 0.
+
+    Args:
+        amplitude: peak deviation from ``offset`` [unit].
+        period: period [s], > 0.
+        offset: mean value [unit].
+        t0: time of a rising zero crossing [s].
+    """
+
+    __slots__ = ("amplitude", "period", "offset", "t0", "_inv", "_rate")
+    _params = ("amplitude", "period", "offset", "t0")
+
+    def __init__(self, amplitude: float, period: float, offset: float = 0.0, t0: float = 0.0):
+        self.amplitude = _finite("amplitude", amplitude)
+        self.period = _positive("period", period)
+        self.offset = _finite("offset", offset)
+        self.t0 = _finite("t0", t0)
+        self._inv = 1.0 / self.period
+        self._rate = 4.0 * self.amplitude / self.period
+
+    def _phase(self, t: float) -> float:
+        # Phase in [0, 1): 0.25 at t0, 0.5 at the peak, 0 at the trough.
+        w = ((t - self.t0) * self._inv + 0.25) % 1.0
+        return 0.0 if w >= 1.0 else w  # tiny negative argument rounds to 1.0
+
+    def value(self, t: float) -> float:
+        """Value at ``t`` [unit]."""
+        w = self._phase(t)
+        if w < 0.5:
+            return self.offset + self.amplitude * (4.0 * w - 1.0)
+        return self.offset + self.amplitude * (3.0 - 4.0 * w)
+
+    def d1(self, t: float) -> float:
+        """First derivative at ``t`` [unit/s]."""
+        return self._rate if self._phase(t) < 0.5 else -self._rate
+
+    def d2(self, t: float) -> float:
+        """Second derivative: 0."""
+        return 0.0
+
+    def eval(self, t: float) -> tuple[float, float, float]:
+        """Return ``(value, d1, d2)`` at ``t``."""
+        w = self._phase(t)
+        if w < 0.5:
+            return self.offset + self.amplitude * (4.0 * w - 1.0), self._rate, 0.0
+        return self.offset + self.amplitude * (3.0 - 4.0 * w), -self._rate, 0.0
+
+    def to_config(self) -> dict[str, Any]:
+        """Return the TOML table form."""
+        return {
+            "type": "triangle",
+            "amplitude": self.amplitude,
+            "period": self.period,
+            "offset": self.offset,
+            "t0": self.t0,
+        }
+
+
+class Piecewise(Profile):
+    """Switch between profiles at given start times.
+
+    At time ``t`` the piece with the largest start ``<= t`` is used; before the
+    first start, the first piece. Each piece is evaluated at the absolute time
+    ``t`` (not ``t - start``). Nothing enforces continuity between pieces.
+
+    Args:
+        starts: start time of each piece [s], strictly increasing.
+        pieces: one profile per start.
+    """
+
+    __slots__ = ("starts", "pieces")
+    _params = ("starts", "pieces")
+
+    def __init__(self, starts: Sequence[float], pieces: Sequence[Profile]):
+        starts = tuple(_finite(f"starts[{i}]", s) for i, s in enumerate(starts))
+        pieces = tuple(pieces)
+        if not starts:
+            raise ValueError("a piecewise profile needs at least one piece")
+        if len(starts) != len(pieces):
+            raise ValueError(f"got {len(starts)} starts but {len(pieces)} pieces")
+        for i in range(1, len(starts)):
+            if not starts[i] > starts[i - 1]:
+                raise ValueError(
+                    f"starts must be strictly increasing; starts[{i}] = {starts[i]!r} "
+                    f"is not > starts[{i - 1}] = {starts[i - 1]!r}"
+                )
+        for i, p in enumerate(pieces):
+            if not isinstance(p, Profile):
+                raise ValueError(f"pieces[{i}] must be a Profile, got {type(p).__name__}")
+        self.starts = starts
+        self.pieces = pieces
+
+    def _piece(self, t: float) -> Profile:
+        i = bisect_right(self.starts, t) - 1
+        return self.pieces[i if i > 0 else 0]
+
+    def value(self, t: float) -> float:
+        """Value at ``t`` [unit]."""
+        return self._piece(t).value(t)
+
+    def d1(self, t: float) -> float:
+        """First derivative at ``t`` [unit/s]."""
+        return self._piece(t).d1(t)
+
+    def d2(self, t: float) -> float:
+        """Second derivative at ``t`` [unit/s^2]."""
+        return self._piece(t).d2(t)
+
+    def eval(self, t: float) -> tuple[float, float, float]:
+        """Return ``(value, d1, d2)`` at ``t``."""
+        return self._piece(t).eval(t)
+
+    def to_config(self) -> dict[str, Any]:
+        """Return the TOML table form."""
+        return {
+            "type": "piecewise",
+            "segments": [
+                {"start": s, "profile": p.to_config()}
+                for s, p in zip(self.starts, self.pieces, strict=True)
+            ],
+        }
+
+
+class Sum(Profile):
+    """Sum of profiles.
+
+    Args:
+        terms: the profiles to add, at least one.
+    """
+
+    __slots__ = ("terms",)
+    _params = ("terms",)
+
+    def __init__(self, terms: Sequence[Profile]):
+        terms = tuple(terms)
+        if not terms:
+            raise ValueError("a sum profile needs at least one term")
+        for i, p in enumerate(terms):
+            if not isinstance(p, Profile):
+                raise ValueError(f"terms[{i}] must be a Profile, got {type(p).__name__}")
+        self.terms = terms
+
+    def value(self, t: float) -> float:
+        """Value at ``t`` [unit]."""
+        v = 0.0
+        for p in self.terms:
+            v += p.value(t)
+        return v
+
+    def d1(self, t: float) -> float:
+        """First derivative at ``t`` [unit/s]."""
+        v = 0.0
+        for p in self.terms:
+            v += p.d1(t)
+        return v
+
+    def d2(self, t: float) -> float:
+        """Second derivative at ``t`` [unit/s^2]."""
+        v = 0.0
+        for p in self.terms:
+            v += p.d2(t)
+        return v
+
+    def eval(self, t: float) -> tuple[float, float, float]:
+        """Return ``(value, d1, d2)`` at ``t``."""
+        v = a = b = 0.0
+        for p in self.terms:
+            x, y, z = p.eval(t)
+            v += x
+            a += y
+            b += z
+        return v, a, b
+
+    def to_config(self) -> dict[str, Any]:
+        """Return the TOML table form."""
+        return {"type": "sum", "terms": [p.to_config() for p in self.terms]}
+
+
+# ---------------------------------------------------------------------------
+# Reading TOML
+
+
+def _num(table: Mapping[str, Any], key: str, path: str, default: float | None = None) -> float:
+    if key not in table:
+        if default is None:
+            raise ConfigError(join(path, key), "missing required key")
+        return default
+    return as_float(table[key], join(path, key))
+
+
+def _array(value: Any, path: str, what: str) -> list[Any]:
+    if not isinstance(value, list | tuple):
+        raise ConfigError(
+            path, f"expected an array of {what}, got {type(value).__name__} {value!r}"
+        )
+    if not value:
+        raise ConfigError(path, f"expected a non-empty array of {what}, got []")
+    return list(value)
+
+
+def _read_constant(tab: Mapping[str, Any], path: str) -> Profile:
+    return Constant(_num(tab, "value", path))
+
+
+def _read_linear(tab: Mapping[str, Any], path: str) -> Profile:
+    return Linear(
+        _num(tab, "slope", path), _num(tab, "offset", path, 0.0), _num(tab, "t0", path, 0.0)
+    )
+
+
+def _read_ramp(tab: Mapping[str, Any], path: str) -> Profile:
+    t0 = _num(tab, "t0", path)
+    t1 = _num(tab, "t1", path)
+    if not t1 > t0:
+        raise ConfigError(join(path, "t1"), f"got {t1!r}; expected a number > t0 = {t0!r}")
+    return Ramp(t0, t1, _num(tab, "v0", path), _num(tab, "v1", path))
+
+
+def _read_period(tab: Mapping[str, Any], path: str) -> float:
+    if "period" not in tab:
+        raise ConfigError(join(path, "period"), "missing required key")
+    return as_positive(tab["period"], join(path, "period"))
+
+
+def _read_sine(tab: Mapping[str, Any], path: str) -> Profile:
+    return Sine(
+        _num(tab, "amplitude", path),
+        _read_period(tab, path),
+        _num(tab, "offset", path, 0.0),
+        _num(tab, "t0", path, 0.0),
+        _num(tab, "phase", path, 0.0),
+    )
+
+
+def _read_step(tab: Mapping[str, Any], path: str) -> Profile:
+    return Step(_num(tab, "t0", path), _num(tab, "before", path), _num(tab, "after", path))
+
+
+def _read_triangle(tab: Mapping[str, Any], path: str) -> Profile:
+    return Triangle(
+        _num(tab, "amplitude", path),
+        _read_period(tab, path),
+        _num(tab, "offset", path, 0.0),
+        _num(tab, "t0", path, 0.0),
+    )
+
+
+def _read_piecewise(tab: Mapping[str, Any], path: str) -> Profile:
+    seg_path = join(path, "segments")
+    if "segments" not in tab:
+        raise ConfigError(seg_path, "missing required key")
+    segments = _array(tab["segments"], seg_path, "{start = ..., profile = ...} tables")
+    starts: list[float] = []
+    pieces: list[Profile] = []
+    for i, seg in enumerate(segments):
+        p = join(seg_path, i)
+        seg = as_table(seg, p)
+        check_keys(seg, ("start", "profile"), p, required=("start", "profile"))
+        start = as_float(seg["start"], join(p, "start"))
+        if starts and not start > starts[-1]:
+            raise ConfigError(
+                join(p, "start"),
+                f"got {start!r}; segment starts must be strictly increasing, "
+                f"expected a number > {starts[-1]!r} (the previous start)",
+            )
+        starts.append(start)
+        pieces.append(profile_from_config(seg["profile"], join(p, "profile")))
+    return Piecewise(starts, pieces)
+
+
+def _read_sum(tab: Mapping[str, Any], path: str) -> Profile:
+    terms_path = join(path, "terms")
+    if "terms" not in tab:
+        raise ConfigError(terms_path, "missing required key")
+    terms = _array(tab["terms"], terms_path, "profiles")
+    return Sum([profile_from_config(x, join(terms_path, i)) for i, x in enumerate(terms)])
+
+
+# type -> (allowed keys besides "type", reader)
+_READERS: dict[str, tuple[tuple[str, ...], Callable[[Mapping[str, Any], str], Profile]]] = {
+    "constant": (("value",), _read_constant),
+    "linear": (("slope", "offset", "t0"), _read_linear),
+    "ramp": (("t0", "t1", "v0", "v1"), _read_ramp),
+    "sine": (("amplitude", "period", "offset", "t0", "phase"), _read_sine),
+    "step": (("t0", "before", "after"), _read_step),
+    "piecewise": (("segments",), _read_piecewise),
+    "sum": (("terms",), _read_sum),
+    "triangle": (("amplitude", "period", "offset", "t0"), _read_triangle),
+}
+
+PROFILE_TYPES: tuple[str, ...] = tuple(_READERS)
+"""The values accepted for a profile table's ``type`` key."""
+
+
+def profile_from_config(obj: Any, path: str) -> Profile:
+    """Build a profile from its TOML form.
+
+    Args:
+        obj: a bare number (a :class:`Constant`) or a table with a ``type`` key,
+            one of :data:`PROFILE_TYPES`, and that type's keys.
+        path: dotted key path of ``obj`` in the TOML file, used in error messages.
+
+    Returns:
+        The profile.
+
+    Raises:
+        ConfigError: unknown or missing key, unknown type, wrong value type or
+            out-of-range value; the error names the full key path.
+    """
+    if isinstance(obj, int | float) and not isinstance(obj, bool):
+        return Constant(as_float(obj, path))
+    if not isinstance(obj, Mapping):
+        raise ConfigError(
+            path,
+            f"expected a number or a profile table with a 'type' key "
+            f"({', '.join(PROFILE_TYPES)}), got {type(obj).__name__} {obj!r}",
+        )
+    if "type" not in obj:
+        raise ConfigError(
+            join(path, "type"),
+            f"missing required key; a profile table needs 'type', one of: "
+            f"{', '.join(PROFILE_TYPES)}",
+        )
+    kind = as_str(obj["type"], join(path, "type"), PROFILE_TYPES)
+    keys, reader = _READERS[kind]
+    check_keys(obj, ("type", *keys), path)
+    try:
+        return reader(obj, path)
+    except ValueError as exc:  # a constructor check not mirrored above
+        raise ConfigError(path, str(exc)) from exc

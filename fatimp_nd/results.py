@@ -1,0 +1,296 @@
+"""Trajectories (the logged time series of a run), their files, and metrics.
+
+A run directory holds ``trajectory.npz`` (every logged array), ``trajectory.csv``
+(the main columns, a units line first), ``metrics.json``, ``config.toml`` (the
+resolved config) and PNG plots. Every file is written to a temporary name in
+the same directory and renamed into place, so an interrupted run never leaves a
+file that looks whole but is not.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .exceptions import RunDirError
+
+TRAJECTORY_FILES = ("trajectory.npz", "metrics.json", "config.toml")
+
+
+class Trajectory:
+    """Logged arrays of one run (time along axis 0) plus metadata.
+
+    Arrays (N = number of logged samples, m task axes, n force axes):
+    ``t`` (N,) [s]; ``q`` (N, nq); ``v`` (N, nv); ``tau`` (N, nv) [N m];
+    ``x``, ``xdot``, ``xd`` (N, m) task position, velocity, free-space target;
+    ``f``, ``f_meas`` (N, m) true and measured force [N];
+    ``fd``, ``xe``, ``ke``, ``phase`` (N, n); ``xdot_r``, ``Z`` (N, m);
+    and the contact reference's diagnostics (N, n), e.g. ``g_hat``.
+    """
+
+    def __init__(self, arrays: dict[str, np.ndarray], meta: dict[str, Any]):
+        self.arrays = arrays
+        self.meta = meta
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.arrays[key]
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.arrays
+
+    @property
+    def axes(self) -> list[str]:
+        """Task axis names."""
+        return list(self.meta["axes"])
+
+    @property
+    def force_axes(self) -> list[str]:
+        """Force-controlled axis names."""
+        return list(self.meta["force_axes"])
+
+    @property
+    def failure(self) -> str | None:
+        """Why the run stopped early, or None."""
+        return self.meta.get("failure")
+
+    # ------------------------------------------------------------ building
+    @classmethod
+    def allocate(cls, exp, robot, n: int, ctrl) -> Trajectory:
+        """Preallocate the arrays for n samples of a run of ``exp`` with ``ctrl``."""
+        m = len(exp.task.axes)
+        nf = len(exp.force_axes)
+        nq, nv = robot.nq, robot.nv
+        a = {
+            "t": np.zeros(n), "q": np.zeros((n, nq)), "v": np.zeros((n, nv)),
+            "tau": np.zeros((n, nv)), "x": np.zeros((n, m)), "xdot": np.zeros((n, m)),
+            "xd": np.zeros((n, m)), "f": np.zeros((n, m)), "f_meas": np.zeros((n, m)),
+            "xdot_r": np.zeros((n, m)), "Z": np.zeros((n, m)),
+            "position": np.zeros((n, 3)),
+            "fd": np.zeros((n, nf)), "xe": np.zeros((n, nf)), "ke": np.zeros((n, nf)),
+            "phase": np.zeros((n, nf), dtype=np.int8),
+        }
+        cref = getattr(ctrl, "cref", None)
+        diag = tuple(cref.diagnostics) if cref is not None else ()
+        for k in diag:
+            a[k] = np.zeros((n, nf))
+        meta = {
+            "name": exp.name,
+            "axes": list(exp.task.names),
+            "force_axes": [x.name for x in exp.force_axes],
+            "frame": exp.task.frame,
+            "robot": robot.source,
+            "nq": nq, "nv": nv,
+            "controller": exp.controller.kind,
+            "diagnostics": list(diag),
+            "dt": exp.simulation.dt,
+            "control_dt": exp.simulation.control_dt,
+        }
+        traj = cls(a, meta)
+        traj._fi = np.array([i for i, x in enumerate(exp.task.axes) if x.is_force], dtype=int)
+        traj._diag = diag
+        return traj
+
+    def record(self, k: int, t: float, q, v, tau, ts, f, f_meas, env, ctrl) -> None:
+        """Store sample k (called by the simulator at the log rate)."""
+        a, fi = self.arrays, self._fi
+        a["t"][k] = t
+        a["q"][k] = q
+        a["v"][k] = v
+        a["tau"][k] = tau
+        a["x"][k] = ts.x
+        a["xdot"][k] = ts.xdot
+        a["position"][k] = ts.position
+        a["f"][k] = f
+        a["f_meas"][k] = f_meas
+        a["xd"][k] = ctrl.xd
+        a["xdot_r"][k] = ctrl.xdot_r
+        a["Z"][k] = ctrl.Z
+        if fi.size:
+            a["fd"][k] = ctrl.fd
+            a["xe"][k] = env.xe[fi]
+            a["ke"][k] = env.ke[fi]
+            a["phase"][k] = ctrl.phase
+            d = ctrl.cref.diag if ctrl.cref is not None else {}
+            for name in self._diag:
+                a[name][k] = d[name]
+
+    def finish(self, n: int, failure: Exception | None, **counters: int) -> None:
+        """Trim to the n samples logged and store the failure and counters."""
+        for k in list(self.arrays):
+            self.arrays[k] = self.arrays[k][:n]
+        self.meta["failure"] = str(failure) if failure is not None else None
+        self.meta.update(counters)
+
+    # ------------------------------------------------------------ files
+    def save(self, directory: Path) -> None:
+        """Write ``trajectory.npz`` and ``trajectory.csv`` atomically into directory."""
+        directory = Path(directory)
+        meta = json.dumps(self.meta)
+        atomic_write(directory / "trajectory.npz",
+                     lambda p: np.savez_compressed(p, __meta__=np.array(meta), **self.arrays),
+                     suffix=".npz")
+        atomic_write(directory / "trajectory.csv", lambda p: Path(p).write_text(self.to_csv()))
+
+    def to_csv(self) -> str:
+        """CSV text: a ``# units`` line, a header, one row per logged sample."""
+        a = self.arrays
+        cols: list[tuple[str, str, np.ndarray]] = [("t", "s", a["t"])]
+        for i, ax in enumerate(self.axes):
+            unit = "rad" if ax.startswith("r") else "m"
+            cols.append((f"x_{ax}", unit, a["x"][:, i]))
+            cols.append((f"xd_{ax}", unit, a["xd"][:, i]))
+        for i, ax in enumerate(self.axes):
+            unit = "N m" if ax.startswith("r") else "N"
+            cols.append((f"f_{ax}", unit, a["f"][:, i]))
+        for k, ax in enumerate(self.force_axes):
+            cols.append((f"fd_{ax}", "N", a["fd"][:, k]))
+            cols.append((f"xe_{ax}", "m", a["xe"][:, k]))
+            cols.append((f"ke_{ax}", "N/m", a["ke"][:, k]))
+        if self.force_axes:
+            cols.append(("phase", "0 free, 1 blend, 2 contact", a["phase"].max(axis=1)))
+        for j in range(a["tau"].shape[1]):
+            cols.append((f"tau_{j}", "N m", a["tau"][:, j]))
+        lines = ["# units: " + ", ".join(f"{n} [{u}]" for n, u, _ in cols),
+                 ",".join(n for n, _, _ in cols)]
+        data = np.column_stack([c for _, _, c in cols])
+        lines += [",".join(f"{x:.9g}" for x in row) for row in data]
+        return "\n".join(lines) + "\n"
+
+    @classmethod
+    def load(cls, directory: Path) -> Trajectory:
+        """Read ``trajectory.npz`` from a run directory."""
+        path = Path(directory) / "trajectory.npz"
+        if not path.is_file():
+            raise RunDirError(f"{directory}: no trajectory.npz (is this a run directory? "
+                              "'fatimp run CONFIG' makes one)")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(str(z["__meta__"]))
+                arrays = {k: z[k] for k in z.files if k != "__meta__"}
+        except (OSError, ValueError, KeyError) as e:
+            raise RunDirError(f"{path}: unreadable trajectory ({e})") from e
+        return cls(arrays, meta)
+
+
+def atomic_write(path: Path, writer: Callable[[str], Any], suffix: str = "") -> None:
+    """Call ``writer(tmp_path)`` then rename tmp_path to path (same directory)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f"{suffix}.tmp"
+                               if not suffix else suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        writer(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Atomically write obj as indented JSON (non-finite numbers become null)."""
+    text = json.dumps(_clean(obj), indent=2, sort_keys=False)
+    atomic_write(path, lambda p: Path(p).write_text(text + "\n"))
+
+
+def _clean(o: Any) -> Any:
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_clean(v) for v in o]
+    if isinstance(o, float | np.floating):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, np.integer):
+        return int(o)
+    return o
+
+
+# ------------------------------------------------------------------------ metrics
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x * x))) if x.size else math.nan
+
+
+def _maxabs(x: np.ndarray) -> float:
+    return float(np.max(np.abs(x))) if x.size else math.nan
+
+
+def compute_metrics(traj: Trajectory, window_start: float = 0.5,
+                    window_end: float = math.inf) -> dict[str, Any]:
+    """Per-axis metrics of a run.
+
+    Force axes: ``force_rms_error`` and ``force_max_error`` [N] over the window
+    [window_start, window_end], the same over the whole contact phase
+    (``*_contact``), ``overshoot`` [N] (largest f - f_d over the contact phase after
+    the first time f reaches f_d), ``settling_time`` [s] (after contact start, last
+    time |f - f_d| exceeds 5 % of mean |f_d| in the window, else 0), contact losses
+    after first contact (``contact_losses`` count, ``contact_loss_time`` [s]).
+    Position axes: ``position_rms_error``, ``position_max_error`` [m or rad] over the
+    window. Global: ``peak_joint_torque`` [N m], torque saturations.
+    """
+    a = traj.arrays
+    t = a["t"]
+    win = (t >= window_start) & (t <= window_end)
+    out: dict[str, Any] = {"window": [window_start, window_end if math.isfinite(window_end)
+                                      else float(t[-1]) if t.size else None]}
+    fi = {ax: k for k, ax in enumerate(traj.force_axes)}
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    for i, ax in enumerate(traj.axes):
+        m: dict[str, Any] = {}
+        if ax in fi:
+            k = fi[ax]
+            f = a["f"][:, i]
+            fd = a["fd"][:, k]
+            err = f - fd
+            ph = a["phase"][:, k] > 0
+            m["force_rms_error"] = _rms(err[win])
+            m["force_max_error"] = _maxabs(err[win])
+            m["force_rms_error_contact"] = _rms(err[ph])
+            m["force_max_error_contact"] = _maxabs(err[ph])
+            touched = np.flatnonzero(f > 0.0)
+            if touched.size:
+                first = touched[0]
+                after = f[first:] <= 0.0
+                starts = np.flatnonzero(np.diff(after.astype(int)) == 1)
+                m["contact_losses"] = int(starts.size + (1 if after[0] else 0))
+                m["contact_loss_time"] = float(after.sum() * dt)
+                m["first_contact_time"] = float(t[first])
+            else:
+                m["contact_losses"] = 0
+                m["contact_loss_time"] = 0.0
+                m["first_contact_time"] = None
+            reach = np.flatnonzero(ph & (err >= 0.0))
+            m["overshoot"] = float(max(0.0, np.max(err[reach[0]:]))) if reach.size else 0.0
+            m["settling_time"] = _settling(t, err, fd, ph, win)
+            m["mean_desired_force"] = float(np.mean(np.abs(fd[win]))) if win.any() else None
+            # position error on a force axis: distance to the free-space target is meaningless
+        else:
+            e = a["x"][:, i] - a["xd"][:, i]
+            m["position_rms_error"] = _rms(e[win])
+            m["position_max_error"] = _maxabs(e[win])
+            m["position_rms_error_all"] = _rms(e)
+        out[ax] = m
+    out["peak_joint_torque"] = _maxabs(a["tau"])
+    out["torque_saturations"] = int(traj.meta.get("saturations", 0))
+    out["saturated_steps"] = int(traj.meta.get("saturated_steps", 0))
+    out["failure"] = traj.failure
+    out["duration"] = float(t[-1]) if t.size else 0.0
+    return out
+
+
+def _settling(t, err, fd, ph, win) -> float | None:
+    if not ph.any() or not win.any():
+        return None
+    band = 0.05 * max(float(np.mean(np.abs(fd[win]))), 1e-9)
+    t0 = t[np.argmax(ph)]
+    bad = np.flatnonzero(ph & (np.abs(err) > band))
+    if not bad.size:
+        return 0.0
+    return float(t[bad[-1]] - t0)
