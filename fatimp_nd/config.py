@@ -328,9 +328,9 @@ def _free_space(t: Any, p: str, default: FreeSpaceGains) -> FreeSpaceGains:
     )
     if g.b_d**2 < 4.0 * g.m_d * g.k_d:
         raise ConfigError(
-            p,
-            f"b_d^2 = {g.b_d**2:g} < 4 m_d k_d = {4 * g.m_d * g.k_d:g}: eq. (33) needs real "
-            f"lambda, gamma; use b_d >= {2 * math.sqrt(g.m_d * g.k_d):g} N s/m "
+            join(p, "b_d"),
+            f"got {g.b_d:g}: b_d^2 = {g.b_d**2:g} < 4 m_d k_d = {4 * g.m_d * g.k_d:g}: "
+            f"eq. (33) needs real lambda, gamma; use b_d >= {2 * math.sqrt(g.m_d * g.k_d):g} N s/m "
             "(critically damped or more)",
         )
     return g
@@ -522,7 +522,7 @@ def _metrics(t: Any, duration: float) -> MetricsConfig:
     p = "metrics"
     t = as_table(t, p)
     check_keys(t, ("window_start", "window_end"), p)
-    ws = as_nonneg(t.get("window_start", 0.5), join(p, "window_start"))
+    ws = as_nonneg(t.get("window_start", min(0.5, duration / 2)), join(p, "window_start"))
     we = t.get("window_end", math.inf)
     if we != math.inf:
         we = as_positive(we, join(p, "window_end"))
