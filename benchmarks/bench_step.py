@@ -70,12 +70,19 @@ def bench(path: Path, calls: int, repeats: int) -> dict[str, float]:
     jtf = np.zeros(model.nv)
     pdata = ts.data
 
-    def plant():
-        ts.update_kinematics(qq, vv)
+    tau_tot = np.zeros(model.nv)
+    dv = np.zeros(model.nv)
+
+    def plant():  # the simulator's per-step plant work (sim.Simulator.run)
+        ts.update_contact(qq, vv)
         fe = env.evaluate(0.3, ts.x, ts.xdot)
-        np.matmul(ts.J.T, fe, out=jtf)
-        a = pin.aba(model, pdata, qq, vv, tau - jtf)
-        vv[:] = v + dt * a  # keep the state fixed: same work each call
+        ts.J.T.dot(fe, out=jtf)
+        np.subtract(tau, jtf, out=tau_tot)
+        a = pin.aba(model, pdata, qq, vv, tau_tot)
+        np.multiply(a, dt, out=dv)
+        np.add(v, dv, out=vv)  # v + dt a, from the fixed v: the same work each call
+        np.multiply(vv, dt, out=dv)
+        np.add(q, dv, out=qq)
         qq[:] = q
 
     res = {

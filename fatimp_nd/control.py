@@ -123,6 +123,11 @@ class TaskController:
         self._xf = np.zeros(n)
         self._vf = np.zeros(n)
         self._ff = np.zeros(n)
+        self._fil = self.force_idx.tolist()
+        self._xd, self._xd_d, self._xd_dd = [0.0] * m, [0.0] * m, [0.0] * m
+        self._e, self._edot, self._ef = [0.0] * m, [0.0] * m, [0.0] * m
+        self._ffl, self._fdl, self._fd_dl, self._fd_ddl = ([0.0] * n for _ in range(4))
+        self._ffiltl, self._fdotl = [0.0] * n, [0.0] * n
         self.saturations = 0
         self.reset()
 
@@ -149,6 +154,14 @@ class TaskController:
         self.phase[:] = PHASE_FREE
         self.f_filt[:] = 0.0
         self.fdot[:] = 0.0
+        n = self.n_f
+        self._ic = [False] * n
+        self._t_start = [math.inf] * n
+        self._s, self._sd = [0.0] * n, [0.0] * n
+        self._phase_l = [PHASE_FREE] * n
+        self._ffiltl = [0.0] * n
+        self._ef = [0.0] * self.m
+        self._any_contact = False
         self.saturations = 0
         self._first = True
 
@@ -158,79 +171,102 @@ class TaskController:
 
         Args:
             f_meas: (m,) measured force the robot exerts along each task axis [N].
+
+        Per-axis arithmetic is done on Python floats (numpy calls cost ~0.3 us each at
+        this size); the arrays the log and the inner law read are filled once.
         """
-        ts, dt = self.ts, self.dt
+        ts, dt, m = self.ts, self.dt, self.m
         data = ts.update(q, v)
-        x, xdot = ts.x, ts.xdot
-        # desired positions (free-space targets) -------------------------------------
-        xd, xd_d, xd_dd = self.xd, self.xd_d, self.xd_dd
+        x, xdot = ts.x.tolist(), ts.xdot.tolist()
         if self._first:
-            self._x0 = x.copy()
+            self._x0 = x[:]
             self._first = False
+        # desired positions (free-space targets) -------------------------------------
+        xd, xd_d, xd_dd, e, edot = self._xd, self._xd_d, self._xd_dd, self._e, self._edot
         for i, p in enumerate(self.xd_prof):
             if p is None:
                 xd[i], xd_d[i], xd_dd[i] = self._x0[i], 0.0, 0.0
             else:
                 xd[i], xd_d[i], xd_dd[i] = p.eval(t)
-        np.subtract(x, xd, out=self.e)
-        np.subtract(xdot, xd_d, out=self.edot)
+            e[i] = x[i] - xd[i]
+            edot[i] = xdot[i] - xd_d[i]
+        self.xd[:] = xd
         # force axes: desired force, filtered force derivative, phase -----------------
-        fi = self.force_idx
-        e_f = self.e_f
-        if self.n_f:
-            ff = self._ff
-            ff[:] = f_meas[fi]
+        fil = self._fil
+        e_f = self._ef
+        n_f = self.n_f
+        if n_f:
+            fm = f_meas.tolist()
+            ff, fd, fd_d, fd_dd = self._ffl, self._fdl, self._fd_dl, self._fd_ddl
+            ffilt, fdot = self._ffiltl, self._fdotl
+            wc = self.wc
+            a = min(wc * dt, 1.0)
             for k, p in enumerate(self.fd_prof):
-                self.fd[k], self.fd_d[k], self.fd_dd[k] = p.eval(t)
-            # dirty derivative: fdot = wc (f - f_filt), f_filt' = fdot
-            np.subtract(ff, self.f_filt, out=self.fdot)
-            self.fdot *= self.wc
-            a = min(self.wc * dt, 1.0)
-            self.f_filt += (ff - self.f_filt) * a
-            e_f[fi] = ff - self.fd
+                fk = fm[fil[k]]
+                ff[k] = fk
+                fd[k], fd_d[k], fd_dd[k] = p.eval(t)
+                # dirty derivative: fdot = wc (f - f_filt), f_filt' = fdot
+                fdot[k] = wc * (fk - ffilt[k])
+                ffilt[k] += (fk - ffilt[k]) * a
+                e_f[fil[k]] = fk - fd[k]
+            self.fd[:] = fd
             self._phases(t, ff)
-        self.free.step(self.e, self.edot, xd_d, xd_dd, e_f, dt)
-        self.xdot_r[:] = self.free.xdot_r
-        self.xddot_r[:] = self.free.xddot_r
-        if self.n_f and self.in_contact.any():
+        vr, ar = self.free.step_lists(e, edot, xd_d, xd_dd, e_f, dt)
+        if n_f and self._any_contact:
             cr = self.cref
-            np.subtract(t, self.t_start, out=self.tau_c)
-            np.maximum(self.tau_c, 0.0, out=self.tau_c)
-            tau_b = self.tau_c if self.time_origin == "contact" else np.full(self.n_f, t)
-            self._xf[:] = x[fi]
-            self._vf[:] = xdot[fi]
-            cr.step(t, tau_b, self._xf, self._vf, self._ff, self.fdot, self.fd, self.fd_d,
+            tau_c = self.tau_c
+            for k in range(n_f):
+                ts_k = self._t_start[k]
+                tau_c[k] = (t - ts_k if t > ts_k else 0.0) if self.time_origin == "contact" \
+                    else t
+            self._xf[:] = [x[i] for i in fil]
+            self._vf[:] = [xdot[i] for i in fil]
+            self._ff[:] = ff
+            self.fdot[:] = fdot
+            self.fd_d[:] = fd_d
+            self.fd_dd[:] = fd_dd
+            cr.step(t, tau_c, self._xf, self._vf, self._ff, self.fdot, self.fd, self.fd_d,
                     self.fd_dd, self.in_contact, self.feedforward, dt)
-            s, sd = self.s, self.sdot
-            vr_f = self.xdot_r[fi]
-            ar_f = self.xddot_r[fi]
-            self.xdot_r[fi] = (1.0 - s) * vr_f + s * cr.xdot_r
-            self.xddot_r[fi] = (1.0 - s) * ar_f + s * cr.xddot_r + sd * (cr.xdot_r - vr_f)
-        np.subtract(xdot, self.xdot_r, out=self.Z)
+            cvr, car = cr.xdot_r.tolist(), cr.xddot_r.tolist()
+            sl, sdl = self._s, self._sd
+            for k, i in enumerate(fil):
+                s_, sd_ = sl[k], sdl[k]
+                vf, af = vr[i], ar[i]
+                vr[i] = (1.0 - s_) * vf + s_ * cvr[k]
+                ar[i] = (1.0 - s_) * af + s_ * car[k] + sd_ * (cvr[k] - vf)
+        self.xdot_r[:] = vr
+        self.xddot_r[:] = ar
+        np.subtract(ts.xdot, self.xdot_r, out=self.Z)
+        del m
         return self._inner(data, f_meas)
 
-    def _phases(self, t: float, f: np.ndarray) -> None:
-        ic = self.in_contact
-        if not ic.all():
-            if self.detection == "scheduled":
-                new = (~ic) & (t >= self.t_contact_sched)
-            else:
-                new = (~ic) & (f > self.threshold)
-            if new.any():
-                ic |= new
-                self.t_start[new] = t
+    def _phases(self, t: float, f: list) -> None:
+        ic = self._ic
+        ts_ = self._t_start
         for k in range(self.n_f):
             if not ic[k]:
-                self.s[k] = self.sdot[k] = 0.0
-                self.phase[k] = PHASE_FREE
+                hit = (t >= self.t_contact_sched) if self.detection == "scheduled" \
+                    else (f[k] > self.threshold)
+                if hit:
+                    ic[k] = True
+                    ts_[k] = t
+                    self.in_contact[k] = True
+                    self.t_start[k] = t
+                    self._any_contact = True
+            if not ic[k]:
+                self._s[k] = self._sd[k] = 0.0
+                ph = PHASE_FREE
             elif self.blend > 0.0:
-                u = (t - self.t_start[k]) / self.blend
+                u = (t - ts_[k]) / self.blend
                 s, ds = smoothstep5(u)
-                self.s[k], self.sdot[k] = s, ds / self.blend
-                self.phase[k] = PHASE_CONTACT if u >= 1.0 else PHASE_BLEND
+                self._s[k], self._sd[k] = s, ds / self.blend
+                ph = PHASE_CONTACT if u >= 1.0 else PHASE_BLEND
             else:
-                self.s[k], self.sdot[k] = 1.0, 0.0
-                self.phase[k] = PHASE_CONTACT
+                self._s[k], self._sd[k] = 1.0, 0.0
+                ph = PHASE_CONTACT
+            if self._phase_l[k] != ph:
+                self._phase_l[k] = ph
+                self.phase[k] = ph
 
     def _inner(self, data: pin.Data, f_meas: np.ndarray) -> np.ndarray:
         ts, F, w = self.ts, self.F, self._w
@@ -238,14 +274,14 @@ class TaskController:
         if self.mode == "model_based" or self.nv > self.m:
             pin.cholesky.decompose(self.robot.model, data)  # uses data.M from computeAllTerms
             Minv = pin.cholesky.computeMinv(self.robot.model, data)
-            np.matmul(J, Minv, out=self.JMinv)
-            np.matmul(self.JMinv, J.T, out=self.Linv)
+            J.dot(Minv, out=self.JMinv)
+            self.JMinv.dot(J.T, out=self.Linv)
             inv_small(self.Linv, self.Lam)
         if self.mode == "model_based":
-            np.matmul(self.JMinv, data.nle, out=self.h)
+            self.JMinv.dot(data.nle, out=self.h)
             np.subtract(self.xddot_r, ts.Jdv, out=w)
             w += self.h
-            np.matmul(self.Lam, w, out=F)
+            self.Lam.dot(w, out=F)
         else:
             nx = math.sqrt(float(ts.xdot @ ts.xdot))
             nvr = math.sqrt(float(self.xdot_r @ self.xdot_r))
@@ -261,7 +297,7 @@ class TaskController:
         np.multiply(self.K, self.Z, out=w)
         F -= w
         F += f_meas
-        np.matmul(J.T, F, out=self.tau)
+        J.T.dot(F, out=self.tau)
         return self.tau
 
 

@@ -38,6 +38,9 @@ RATE_NAMES = ("kxd", "kx", "kdd", "kd", "kxx", "k")
 class FourierBasis:
     """Z(t) and Zdot(t) of the first ``n_terms`` Fourier terms with period T [s].
 
+    The harmonics come from one ``math.cos``/``math.sin`` pair and the angle-addition
+    recurrence, in plain floats (cheaper than numpy calls at this size).
+
     Args:
         n_terms: odd number >= 1 (1 constant + 2 per harmonic).
         period: T [s] > 0.
@@ -51,27 +54,66 @@ class FourierBasis:
         self.n = n_terms
         self.period = period
         self.w = 2.0 * math.pi / period
-        h = (n_terms - 1) // 2
-        self.kw = self.w * np.arange(1, h + 1, dtype=float)  # (h,) [rad/s]
-        self.Z = np.zeros(n_terms)  # (n,)
-        self.Zd = np.zeros(n_terms)  # (n,) [1/s]
-        self.Z[0] = 1.0
-        self._ang = np.zeros(h)
-        self._c = np.zeros(h)
-        self._s = np.zeros(h)
+        self.h = (n_terms - 1) // 2
+        #: Z . Z, the same at every t: 1 + h (cos^2 + sin^2 = 1 per harmonic)
+        self.zz = 1.0 + self.h
+        self.ZZd = np.zeros((n_terms, 2))  # columns Z, Zdot
+        self.Z = self.ZZd[:, 0]  # (n,) view
+        self.Zd = self.ZZd[:, 1]  # (n,) [1/s] view
+        self._buf = [0.0] * (2 * n_terms)
+        self._R = np.zeros((n_terms, n_terms))  # block rotation by w k dt_rot
+        self._tmp = np.zeros((n_terms, 2))
+        self._dt_rot = math.nan
+        self._nrot = 0
+        self._t = math.nan
+        self.update(0.0)
 
     def update(self, t: float) -> None:
-        """Fill ``Z`` and ``Zd`` at time t [s]."""
-        ang, c, s = self._ang, self._c, self._s
-        np.multiply(self.kw, t, out=ang)
-        np.cos(ang, out=c)
-        np.sin(ang, out=s)
-        Z, Zd = self.Z, self.Zd
-        Z[1::2] = c
-        Z[2::2] = s
-        np.multiply(self.kw, s, out=ang)
-        np.negative(ang, out=Zd[1::2])
-        np.multiply(self.kw, c, out=Zd[2::2])
+        """Fill ``Z`` and ``Zd`` at time t [s].
+
+        When t advances by the same step as last time (the control loop), Z and Zdot
+        are rotated by that step with one precomputed block-rotation product; every
+        256 such steps, or on any other t, they are recomputed from cos/sin exactly.
+        """
+        dtt = t - self._t
+        if self._nrot < 256 and abs(dtt - self._dt_rot) <= 1e-9 * self._dt_rot:
+            self._R.dot(self.ZZd, out=self._tmp)
+            self.ZZd[:] = self._tmp
+            self._nrot += 1
+        else:
+            self._exact(t)
+            if dtt > 0.0 and not abs(dtt - self._dt_rot) <= 1e-9 * self._dt_rot:
+                self._set_rotation(dtt)
+            self._nrot = 0
+        self._t = t
+
+    def _set_rotation(self, dt: float) -> None:
+        R = self._R
+        R[:] = 0.0
+        R[0, 0] = 1.0
+        for k in range(1, self.h + 1):
+            c, s = math.cos(k * self.w * dt), math.sin(k * self.w * dt)
+            i = 2 * k - 1
+            R[i, i], R[i, i + 1], R[i + 1, i], R[i + 1, i + 1] = c, -s, s, c
+        self._dt_rot = dt
+
+    def _exact(self, t: float) -> None:
+        w = self.w
+        c1 = math.cos(w * t)
+        s1 = math.sin(w * t)
+        buf = self._buf
+        buf[0] = 1.0
+        buf[1] = 0.0
+        c, s = c1, s1
+        for k in range(1, self.h + 1):
+            kw = k * w
+            i = 4 * k - 2  # row 2k-1 (cos), row 2k (sin); buffer is row-major (n, 2)
+            buf[i] = c
+            buf[i + 1] = -kw * s
+            buf[i + 2] = s
+            buf[i + 3] = kw * c
+            c, s = c * c1 - s * s1, s * c1 + c * s1
+        self.ZZd.flat[:] = buf
 
 
 class FatBank:
@@ -109,80 +151,107 @@ class FatBank:
         self.max_norm = float(max_norm)
         # sign and gain of each row's law:  Wdot = rate * sign * gain * Z * e_f (k: e_f^2)
         sign = np.array([-1.0, -1.0, 1.0, 1.0, 1.0, -1.0])
-        gain = np.stack([b_d, k_d, b_d, k_d, b_d, k_f], axis=1)  # (n_axes, 6)
-        self._coef0 = rates * sign * gain  # (n_axes, 6)
+        gain = np.stack([np.asarray(b_d, float), np.asarray(k_d, float),
+                         np.asarray(b_d, float), np.asarray(k_d, float),
+                         np.asarray(b_d, float), np.asarray(k_f, float)], axis=1)
+        self._coef0 = (rates * sign * gain).tolist()  # (n_axes, 6) nested lists
         self.W = np.zeros((n_axes, 6, n))  # (n_axes, 6, n)
         self.Wdot = np.zeros((n_axes, 6, n))
-        self.est = np.zeros((n_axes, 6))  # W . Z per row
-        self.est_dot = np.zeros((n_axes, 6))  # d/dt (W . Z) = Wdot.Z + W.Zdot
-        self._coef = np.zeros((n_axes, 6))
-        self._tmp = np.zeros((n_axes, 6))
-        self._wtmp = np.zeros((n_axes, 6, n))
-        self.g_hat = np.zeros(n_axes)  # [N]
-        self.gdot_hat = np.zeros(n_axes)  # [N/s]
-        self.dke_hat = np.zeros(n_axes)  # [N/m]
-        self.g_hat_dot = np.zeros(n_axes)  # d/dt g_hat [N/s]
-        self.gdot_hat_dot = np.zeros(n_axes)  # d/dt gdot_hat [N/s^2]
-        self.dke_hat_dot = np.zeros(n_axes)  # d/dt dke_hat [N/(m s)]
+        self._W2 = self.W.reshape(n_axes * 6, n)  # views, for one BLAS call each
+        self._Wdot2 = self.Wdot.reshape(n_axes * 6, n)
+        self._tmp2 = np.zeros((n_axes * 6, n))
+        self._wz = np.zeros((n_axes * 6, 2))  # [W.Z, W.Zdot] per row
+        self._coef = np.zeros((n_axes * 6, 1))  # Wdot = coef Z^T, coef per row
+        self._coef_l = [0.0] * (6 * n_axes)
+        self._wz_l = [0.0] * (12 * n_axes)
+        # estimates as Python floats, per axis (the hot path reads these):
+        # g [N], gd = gdot_hat [N/s], dk = dke_hat [N/m] and their time derivatives
+        self.g = [0.0] * n_axes
+        self.gd = [0.0] * n_axes
+        self.dk = [0.0] * n_axes
+        self.g_dot = [0.0] * n_axes
+        self.gd_dot = [0.0] * n_axes
+        self.dk_dot = [0.0] * n_axes
+
+    # arrays of the estimates, for logging and tests (allocate: not for the hot path)
+    g_hat = property(lambda self: np.array(self.g), doc="g_hat (n_axes,) [N]")
+    gdot_hat = property(lambda self: np.array(self.gd), doc="gdot_hat (n_axes,) [N/s]")
+    dke_hat = property(lambda self: np.array(self.dk), doc="dke_hat (n_axes,) [N/m]")
+    g_hat_dot = property(lambda self: np.array(self.g_dot), doc="d/dt g_hat [N/s]")
+    gdot_hat_dot = property(lambda self: np.array(self.gd_dot), doc="d/dt gdot_hat [N/s^2]")
+    dke_hat_dot = property(lambda self: np.array(self.dk_dot), doc="d/dt dke_hat [N/(m s)]")
+    est = property(lambda self: self._wz[:, 0].reshape(self.n_axes, 6).copy(),
+                   doc="W . Z per row (n_axes, 6)")
 
     def reset(self) -> None:
         """Zero every weight (the paper starts from W = 0)."""
         self.W[:] = 0.0
         self.Wdot[:] = 0.0
-        self.est[:] = 0.0
-        self.est_dot[:] = 0.0
-        for a in (self.g_hat, self.gdot_hat, self.dke_hat, self.g_hat_dot,
-                  self.gdot_hat_dot, self.dke_hat_dot):
-            a[:] = 0.0
+        self._coef[:] = 0.0
+        self._coef_l = [0.0] * (6 * self.n_axes)
+        self._wz[:] = 0.0
+        self._wz_l = [0.0] * (12 * self.n_axes)
+        z = [0.0] * self.n_axes
+        self.g, self.gd, self.dk = z[:], z[:], z[:]
+        self.g_dot, self.gd_dot, self.dk_dot = z[:], z[:], z[:]
 
     def estimate(self, tau: float) -> None:
         """Evaluate g_hat, gdot_hat, dke_hat at basis time tau [s] (fills the basis too)."""
         self.basis.update(tau)
-        e = self.est
-        np.matmul(self.W, self.basis.Z, out=e)
-        np.subtract(e[:, 1], e[:, 3], out=self.g_hat)
-        np.subtract(e[:, 0], e[:, 2], out=self.gdot_hat)
-        self.gdot_hat -= e[:, 4]
-        self.dke_hat[:] = e[:, 5]
+        self._W2.dot(self.basis.ZZd, out=self._wz)  # (6 n_axes, 2): W.Z and W.Zdot
+        self._wz_l = wz = self._wz.ravel().tolist()
+        for a in range(self.n_axes):
+            o = 12 * a  # row r of axis a: W.Z at o + 2r, W.Zdot at o + 2r + 1
+            self.g[a] = wz[o + 2] - wz[o + 6]
+            self.gd[a] = wz[o] - wz[o + 4] - wz[o + 8]
+            self.dk[a] = wz[o + 10]
 
     def derivatives(self) -> None:
         """Time derivatives of the estimates, d/dt (W.Z) = Wdot.Z + W.Zdot.
 
-        Call after :meth:`rates_of_change` so that Wdot is the current one.
+        Uses Wdot.Z = coef (Z.Z) with Z.Z = 1 + h constant (minus sigma W.Z with
+        leakage). Call after :meth:`rates_of_change` so that Wdot is the current one.
         """
-        ed = self.est_dot
-        np.matmul(self.Wdot, self.basis.Z, out=ed)
-        np.matmul(self.W, self.basis.Zd, out=self._tmp)
-        ed += self._tmp
-        np.subtract(ed[:, 1], ed[:, 3], out=self.g_hat_dot)
-        np.subtract(ed[:, 0], ed[:, 2], out=self.gdot_hat_dot)
-        self.gdot_hat_dot -= ed[:, 4]
-        self.dke_hat_dot[:] = ed[:, 5]
+        wz, c, zz, sig = self._wz_l, self._coef_l, self.basis.zz, self.leakage
+        for a in range(self.n_axes):
+            o, r = 12 * a, 6 * a
+            d = [c[r + i] * zz - sig * wz[o + 2 * i] + wz[o + 2 * i + 1] for i in range(6)]
+            self.g_dot[a] = d[1] - d[3]
+            self.gd_dot[a] = d[0] - d[2] - d[4]
+            self.dk_dot[a] = d[5]
 
-    def rates_of_change(self, e_f: np.ndarray, active: np.ndarray | None = None) -> None:
+    def rates_of_change(self, e_f, active=None) -> None:
         """Set ``Wdot`` from the force error e_f (n_axes,) [N] by eq. (20).
 
         Args:
-            e_f: force error f_e - f_d per axis [N].
+            e_f: force error f_e - f_d per axis [N] (array or list).
             active: (n_axes,) bool; axes marked False do not adapt (Wdot = 0).
         """
         if not self.enabled:
             return
-        c = self._coef
-        np.multiply(self._coef0, e_f[:, None], out=c)
-        c[:, 5] *= e_f  # the W_k law is quadratic in e_f
-        if active is not None:
-            c *= active[:, None]
-        np.multiply(c[:, :, None], self.basis.Z, out=self.Wdot)
+        c = self._coef_l
+        for a in range(self.n_axes):
+            c0 = self._coef0[a]
+            e = float(e_f[a]) if active is None or active[a] else 0.0
+            r = 6 * a
+            c[r] = c0[0] * e
+            c[r + 1] = c0[1] * e
+            c[r + 2] = c0[2] * e
+            c[r + 3] = c0[3] * e
+            c[r + 4] = c0[4] * e
+            c[r + 5] = c0[5] * e * e  # the W_k law is quadratic in e_f
+        self._coef[:, 0] = c
+        np.multiply(self._coef, self.basis.Z, out=self._Wdot2)
         if self.leakage > 0.0:
-            self.Wdot -= self.leakage * self.W
+            np.multiply(self._W2, self.leakage, out=self._tmp2)
+            self._Wdot2 -= self._tmp2
 
     def integrate(self, dt: float) -> None:
         """Explicit Euler step of the weights over dt [s], with optional projection."""
         if not self.enabled:
             return
-        np.multiply(self.Wdot, dt, out=self._wtmp)
-        self.W += self._wtmp
+        np.multiply(self._Wdot2, dt, out=self._tmp2)
+        self._W2 += self._tmp2
         if self.max_norm < math.inf:
             norms = np.linalg.norm(self.W, axis=2)  # (n_axes, 6)
             over = norms > self.max_norm

@@ -22,7 +22,6 @@ The FAT estimates and their derivatives come from :class:`~fatimp_nd.fat.FatBank
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -46,36 +45,45 @@ class FreeSpaceTarget:
         self.lam = 0.5 * (a + disc)  # (m,) [1/s]
         self.gam = 0.5 * (a - disc)  # (m,) [1/s]
         self.kf_over_md = np.asarray(k_f, float) / self.m_d
-        m = self.m_d.size
-        self.ef_filt = np.zeros(m)  # e~ (m,) [m/s]
-        self.ef_filt_dot = np.zeros(m)
+        self.m = m = self.m_d.size
+        self._lam = self.lam.tolist()
+        self._gam = self.gam.tolist()
+        self._kfm = self.kf_over_md.tolist()
+        self._ef = [0.0] * m  # e~ per axis [m/s]
+        self._vr = [0.0] * m
+        self._ar = [0.0] * m
         self.xdot_r = np.zeros(m)
         self.xddot_r = np.zeros(m)
-        self._t = np.zeros(m)
+
+    @property
+    def ef_filt(self) -> np.ndarray:
+        """The filtered force error e~ (m,) [m/s]."""
+        return np.array(self._ef)
 
     def reset(self) -> None:
         """Zero the force-error filter."""
-        self.ef_filt[:] = 0.0
-        self.ef_filt_dot[:] = 0.0
+        self._ef = [0.0] * self.m
+
+    def step_lists(self, e, edot, xd_d, xd_dd, e_f, dt: float) -> tuple[list, list]:
+        """Eq. (32) references as lists (xdot_r, xddot_r); inputs are float sequences.
+
+        Advances the force-error filter by dt [s]. The lists are reused between calls.
+        """
+        lam, gam, kfm, ef, vr, ar = self._lam, self._gam, self._kfm, self._ef, self._vr, self._ar
+        for i in range(self.m):
+            fdot = kfm[i] * e_f[i] - gam[i] * ef[i]
+            vr[i] = xd_d[i] - lam[i] * e[i] - ef[i]
+            ar[i] = xd_dd[i] - lam[i] * edot[i] - fdot
+            ef[i] += fdot * dt
+        return vr, ar
 
     def step(self, e: np.ndarray, edot: np.ndarray, xd_d: np.ndarray, xd_dd: np.ndarray,
              e_f: np.ndarray, dt: float) -> None:
         """Fill xdot_r, xddot_r (m,) and advance the filter by dt [s]."""
-        t = self._t
-        fd = self.ef_filt_dot
-        np.multiply(self.kf_over_md, e_f, out=fd)
-        np.multiply(self.gam, self.ef_filt, out=t)
-        fd -= t
-        # xdot_r = xd_d - lam e - e~
-        np.multiply(self.lam, e, out=t)
-        np.subtract(xd_d, t, out=self.xdot_r)
-        self.xdot_r -= self.ef_filt
-        # xddot_r = xd_dd - lam edot - e~'
-        np.multiply(self.lam, edot, out=t)
-        np.subtract(xd_dd, t, out=self.xddot_r)
-        self.xddot_r -= fd
-        np.multiply(fd, dt, out=t)
-        self.ef_filt += t
+        vr, ar = self.step_lists(e.tolist(), edot.tolist(), xd_d.tolist(), xd_dd.tolist(),
+                                 e_f.tolist(), dt)
+        self.xdot_r[:] = vr
+        self.xddot_r[:] = ar
 
 
 class ContactReference(ABC):
@@ -136,17 +144,27 @@ class FatContactTarget(ContactReference):
         self.kf = np.asarray(k_f, float)
         self.xe = np.asarray(xe_est, float)
         self.inv_ke = 1.0 / np.asarray(ke_est, float)
-        self.inv_b = 1.0 / self.b
         self.bank = bank
         self.freeze = freeze_out_of_contact
         self.threshold = threshold
         n = self.n
-        self.e_f = np.zeros(n)
-        self.omega = np.zeros(n)
-        self._active = np.zeros(n, dtype=bool)
-        self._t1 = np.zeros(n)
-        self._t2 = np.zeros(n)
-        self._tau_shared = math.nan
+        self._b, self._k, self._kf = self.b.tolist(), self.k.tolist(), self.kf.tolist()
+        self._xe, self._ike = self.xe.tolist(), self.inv_ke.tolist()
+        self._e_f = [0.0] * n
+        self._omega = [0.0] * n
+        self._vr = [0.0] * n
+        self._ar = [0.0] * n
+        self._act = [False] * n
+
+    @property
+    def e_f(self) -> np.ndarray:
+        """Force error f - f_d (n,) [N] of the last step."""
+        return np.array(self._e_f)
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Omega (n,) [m] of the last step (eq. 4, summed)."""
+        return np.array(self._omega)
 
     def reset(self) -> None:
         """Zero the weights (W(0) = 0, as in the paper)."""
@@ -154,69 +172,45 @@ class FatContactTarget(ContactReference):
 
     def step(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, in_contact, feedforward, dt):
         """Eq. (31) reference and eq. (20) update; see :class:`ContactReference`."""
-        b, k, kf, bank = self.b, self.k, self.kf, self.bank
-        e_f, t1, t2 = self.e_f, self._t1, self._t2
-        np.subtract(f, fd, out=e_f)
-        # one basis time for all axes (they share the basis); per-axis clocks differ only
-        # if contacts start at different instants, then the first axis' clock is used
+        bank, n = self.bank, self.n
+        b, k, kf, xe, ike = self._b, self._k, self._kf, self._xe, self._ike
+        e_f, om, vr, ar, act = self._e_f, self._omega, self._vr, self._ar, self._act
+        x, xdot, f, fdot = x.tolist(), xdot.tolist(), f.tolist(), fdot.tolist()
+        fd, fd_d, fd_dd = fd.tolist(), fd_d.tolist(), fd_dd.tolist()
+        ic = in_contact.tolist()
+        for i in range(n):
+            e_f[i] = f[i] - fd[i]
+            act[i] = ic[i] and (f[i] > self.threshold if self.freeze else True)
+        # one basis time for all axes (they share the basis): the first axis' clock
         bank.estimate(float(tau[0]))
-        act = self._active
-        if self.freeze:
-            np.greater(f, self.threshold, out=act)
-            act &= in_contact
-        else:
-            act[:] = in_contact
         bank.rates_of_change(e_f, act)
-        # Omega (eq. 4/7): t1 = b fd_d + k fd + b gdot_hat + k g_hat + kf dke e_f
-        np.multiply(b, fd_d, out=t1)
-        np.multiply(k, fd, out=t2)
-        t1 += t2
-        np.multiply(b, bank.gdot_hat, out=t2)
-        t1 += t2
-        np.multiply(k, bank.g_hat, out=t2)
-        t1 += t2
-        np.multiply(kf, bank.dke_hat, out=t2)
-        t2 *= e_f
-        t1 += t2
-        np.multiply(t1, self.inv_ke, out=self.omega)
-        np.negative(self.omega, out=self.omega)
-        # xdot_r = -(k (x - xe') + Omega + kf e_f) / b
-        np.subtract(x, self.xe, out=t1)
-        t1 *= k
-        t1 += self.omega
-        np.multiply(kf, e_f, out=t2)
-        t1 += t2
-        np.multiply(t1, self.inv_b, out=self.xdot_r)
-        np.negative(self.xdot_r, out=self.xdot_r)
+        g, gd, dk = bank.g, bank.gd, bank.dk
         if feedforward:
             bank.derivatives()
-            edf = fdot - fd_d  # (n,) small allocation only on this branch
-            # Omega' = -(b fd_dd + k fd_d + b gdot_hat' + k g_hat' + kf (dke' e_f + dke edf))/ke'
-            np.multiply(b, fd_dd, out=t1)
-            np.multiply(k, fd_d, out=t2)
-            t1 += t2
-            np.multiply(b, bank.gdot_hat_dot, out=t2)
-            t1 += t2
-            np.multiply(k, bank.g_hat_dot, out=t2)
-            t1 += t2
-            t2[:] = bank.dke_hat_dot * e_f + bank.dke_hat * edf
-            t2 *= kf
-            t1 += t2
-            t1 *= self.inv_ke  # = -Omega'
-            # xddot_r = -(k xdot + Omega' + kf edf) / b = -(k xdot - t1 + kf edf) / b
-            np.multiply(k, xdot, out=t2)
-            t2 -= t1
-            t2 += kf * edf
-            np.multiply(t2, self.inv_b, out=self.xddot_r)
-            np.negative(self.xddot_r, out=self.xddot_r)
-        else:
-            self.xddot_r[:] = 0.0
+            g_dot, gd_dot, dk_dot = bank.g_dot, bank.gd_dot, bank.dk_dot
+        for i in range(n):
+            ef = e_f[i]
+            # Omega (eq. 4/7)
+            o = -(b[i] * fd_d[i] + k[i] * fd[i] + b[i] * gd[i] + k[i] * g[i]
+                  + kf[i] * dk[i] * ef) * ike[i]
+            om[i] = o
+            # eq. (31): xdot_r = -(k (x - xe') + Omega + kf e_f) / b
+            vr[i] = -(k[i] * (x[i] - xe[i]) + o + kf[i] * ef) / b[i]
+            if feedforward:
+                edf = fdot[i] - fd_d[i]
+                od = -(b[i] * fd_dd[i] + k[i] * fd_d[i] + b[i] * gd_dot[i] + k[i] * g_dot[i]
+                       + kf[i] * (dk_dot[i] * ef + dk[i] * edf)) * ike[i]
+                ar[i] = -(k[i] * xdot[i] + od + kf[i] * edf) / b[i]
+            else:
+                ar[i] = 0.0
+        self.xdot_r[:] = vr
+        self.xddot_r[:] = ar
         bank.integrate(dt)
         d = self.diag
-        d["g_hat"][:] = bank.g_hat
-        d["gdot_hat"][:] = bank.gdot_hat
-        d["dke_hat"][:] = bank.dke_hat
-        d["omega"][:] = self.omega
+        d["g_hat"][:] = g
+        d["gdot_hat"][:] = gd
+        d["dke_hat"][:] = dk
+        d["omega"][:] = om
 
 
 def make_fat_target(axes, threshold: float) -> FatContactTarget:

@@ -15,27 +15,16 @@ def inv_small(A: np.ndarray, out: np.ndarray) -> np.ndarray:
     if m == 1:
         out[0, 0] = 1.0 / A[0, 0]
     elif m == 2:
-        a, b, c, d = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+        a, b, c, d = A.ravel().tolist()
         r = 1.0 / (a * d - b * c)
-        out[0, 0] = d * r
-        out[0, 1] = -b * r
-        out[1, 0] = -c * r
-        out[1, 1] = a * r
+        out.flat[:] = (d * r, -b * r, -c * r, a * r)
     elif m == 3:
-        a, b, c = A[0, 0], A[0, 1], A[0, 2]
-        d, e, f = A[1, 0], A[1, 1], A[1, 2]
-        g, h, i = A[2, 0], A[2, 1], A[2, 2]
+        a, b, c, d, e, f, g, h, i = A.ravel().tolist()
         co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
         r = 1.0 / (a * co0 + b * co1 + c * co2)
-        out[0, 0] = co0 * r
-        out[0, 1] = (c * h - b * i) * r
-        out[0, 2] = (b * f - c * e) * r
-        out[1, 0] = co1 * r
-        out[1, 1] = (a * i - c * g) * r
-        out[1, 2] = (c * d - a * f) * r
-        out[2, 0] = co2 * r
-        out[2, 1] = (b * g - a * h) * r
-        out[2, 2] = (a * e - b * d) * r
+        out.flat[:] = (co0 * r, (c * h - b * i) * r, (b * f - c * e) * r,
+                       co1 * r, (a * i - c * g) * r, (c * d - a * f) * r,
+                       co2 * r, (b * g - a * h) * r, (a * e - b * d) * r)
     else:
         out[:] = np.linalg.inv(A)
     return out

@@ -63,23 +63,27 @@ class Trajectory:
     # ------------------------------------------------------------ building
     @classmethod
     def allocate(cls, exp, robot, n: int, ctrl) -> Trajectory:
-        """Preallocate the arrays for n samples of a run of ``exp`` with ``ctrl``."""
+        """Preallocate the arrays for n samples of a run of ``exp`` with ``ctrl``.
+
+        Every float series is a column block of one (n, width) buffer, so that
+        :meth:`record` stores a sample with a single ``np.concatenate``.
+        """
         m = len(exp.task.axes)
         nf = len(exp.force_axes)
         nq, nv = robot.nq, robot.nv
-        a = {
-            "t": np.zeros(n), "q": np.zeros((n, nq)), "v": np.zeros((n, nv)),
-            "tau": np.zeros((n, nv)), "x": np.zeros((n, m)), "xdot": np.zeros((n, m)),
-            "xd": np.zeros((n, m)), "f": np.zeros((n, m)), "f_meas": np.zeros((n, m)),
-            "xdot_r": np.zeros((n, m)), "Z": np.zeros((n, m)),
-            "position": np.zeros((n, 3)),
-            "fd": np.zeros((n, nf)), "xe": np.zeros((n, nf)), "ke": np.zeros((n, nf)),
-            "phase": np.zeros((n, nf), dtype=np.int8),
-        }
         cref = getattr(ctrl, "cref", None)
         diag = tuple(cref.diagnostics) if cref is not None else ()
-        for k in diag:
-            a[k] = np.zeros((n, nf))
+        layout = [("t", 1), ("q", nq), ("v", nv), ("tau", nv), ("x", m), ("xdot", m),
+                  ("position", 3), ("f", m), ("f_meas", m), ("xd", m), ("xdot_r", m),
+                  ("Z", m), ("fd", nf), ("_xe", m), ("_ke", m), ("phase", nf)]
+        layout += [(k, nf) for k in diag]
+        width = sum(w for _, w in layout)
+        buf = np.zeros((n, width))
+        a: dict[str, np.ndarray] = {}
+        c = 0
+        for name, w in layout:
+            a[name] = buf[:, c] if name == "t" else buf[:, c:c + w]
+            c += w
         meta = {
             "name": exp.name,
             "axes": list(exp.task.names),
@@ -95,36 +99,34 @@ class Trajectory:
         traj = cls(a, meta)
         traj._fi = np.array([i for i, x in enumerate(exp.task.axes) if x.is_force], dtype=int)
         traj._diag = diag
+        traj._buf = buf
+        traj._t = np.zeros(1)
+        traj._nf = nf
         return traj
 
     def record(self, k: int, t: float, q, v, tau, ts, f, f_meas, env, ctrl) -> None:
         """Store sample k (called by the simulator at the log rate)."""
-        a, fi = self.arrays, self._fi
-        a["t"][k] = t
-        a["q"][k] = q
-        a["v"][k] = v
-        a["tau"][k] = tau
-        a["x"][k] = ts.x
-        a["xdot"][k] = ts.xdot
-        a["position"][k] = ts.position
-        a["f"][k] = f
-        a["f_meas"][k] = f_meas
-        a["xd"][k] = ctrl.xd
-        a["xdot_r"][k] = ctrl.xdot_r
-        a["Z"][k] = ctrl.Z
-        if fi.size:
-            a["fd"][k] = ctrl.fd
-            a["xe"][k] = env.xe[fi]
-            a["ke"][k] = env.ke[fi]
-            a["phase"][k] = ctrl.phase
+        self._t[0] = t
+        parts = [self._t, q, v, tau, ts.x, ts.xdot, ts.position, f, f_meas, ctrl.xd,
+                 ctrl.xdot_r, ctrl.Z]
+        if self._nf:
+            parts += [ctrl.fd, env.xe, env.ke, ctrl.phase]
             d = ctrl.cref.diag if ctrl.cref is not None else {}
-            for name in self._diag:
-                a[name][k] = d[name]
+            parts += [d[name] for name in self._diag]
+        else:
+            parts += [env.xe, env.ke]
+        np.concatenate(parts, out=self._buf[k])
 
     def finish(self, n: int, failure: Exception | None, **counters: int) -> None:
         """Trim to the n samples logged and store the failure and counters."""
-        for k in list(self.arrays):
-            self.arrays[k] = self.arrays[k][:n]
+        a = self.arrays
+        fi = self._fi
+        a["xe"] = a.pop("_xe")[:, fi]
+        a["ke"] = a.pop("_ke")[:, fi]
+        a["phase"] = a["phase"].astype(np.int8)
+        for k in list(a):
+            a[k] = np.ascontiguousarray(a[k][:n])
+        del self._buf
         self.meta["failure"] = str(failure) if failure is not None else None
         self.meta.update(counters)
 

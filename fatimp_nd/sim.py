@@ -157,9 +157,12 @@ class Simulator:
         failure = None
         k_log = 0
         step_every = max(n_steps // 100, 1)
+        dv = np.zeros(nv)
+        check_every = 10  # state checks every 10 plant steps (a 10 dt detection delay)
+        lo, hi = self.q_lo, self.q_hi
         for k in range(n_steps + 1):
             t = k * dt
-            ts.update_kinematics(q, v)
+            ts.update_contact(q, v)
             f = env.evaluate(t, ts.x, ts.xdot)
             if k % c_every == 0:
                 fm = sensor.measure(f)
@@ -174,25 +177,29 @@ class Simulator:
                 k_log += 1
             if k == n_steps:
                 break
-            np.matmul(ts.J.T, f, out=jtf)
+            ts.J.T.dot(f, out=jtf)
             np.subtract(tau, jtf, out=tau_tot)
             a = pin.aba(model, pdata, q, v, tau_tot)
-            v += dt * a
+            np.multiply(a, dt, out=dv)
+            v += dv
             if euclid:
-                q += dt * v
+                np.multiply(v, dt, out=dv)
+                q += dv
             else:
                 q = pin.integrate(model, q, v * dt)
-            if not (np.isfinite(v).all() and np.isfinite(q).all()):
-                failure = SimulationError(t + dt, f"state became non-finite (q = {q}, v = {v})")
-                break
-            if euclid and ((q < self.q_lo).any() or (q > self.q_hi).any()):
-                bad = int(np.argmax((q < self.q_lo) | (q > self.q_hi)))
-                j = self.robot.joints()[bad]
-                failure = SimulationError(
-                    t + dt, f"joint '{j.name}' at q = {q[bad]:.4f} left its limits "
-                    f"[{j.lower:.4f}, {j.upper:.4f}] by more than "
-                    f"{exp.simulation.joint_limit_margin} (state q = {np.round(q, 4)})")
-                break
+            if k % check_every == 0:
+                if not math.isfinite(float(v.dot(v)) + float(q.dot(q))):
+                    failure = SimulationError(t + dt, f"state became non-finite "
+                                              f"(q = {q}, v = {v})")
+                    break
+                if euclid and ((q < lo).any() or (q > hi).any()):
+                    bad = int(np.argmax((q < lo) | (q > hi)))
+                    j = self.robot.joints()[bad]
+                    failure = SimulationError(
+                        t + dt, f"joint '{j.name}' at q = {q[bad]:.4f} left its limits "
+                        f"[{j.lower:.4f}, {j.upper:.4f}] by more than "
+                        f"{exp.simulation.joint_limit_margin} (state q = {np.round(q, 4)})")
+                    break
             if progress is not None and k % step_every == 0 and k:
                 progress(step_every)
         del nq, mdim

@@ -81,7 +81,12 @@ class TaskSpace:
         self.J = np.zeros((self.m, self.nv))  # (m, nv)
         self.Jdv = np.zeros(self.m)  # (m,) Jdot v
         self.position = np.zeros(3)  # frame origin in the world [m]
-        self.rotation = np.eye(3)  # frame orientation in the world
+        self.rotation = np.eye(3)  # frame orientation in the world (rotation axes only)
+        self._zero_nv = np.zeros(self.nv)
+        lin_idx = self.idx[self.lin_rows] if self.lin_rows.size else np.zeros(0, dtype=int)
+        self._Rsel_lin = np.ascontiguousarray(self.R.T[lin_idx])  # (k, 3)
+        self._all_lin = not self.has_rotation
+        self._Rsel = self._Rsel_lin if self._all_lin else None
 
     # ----------------------------------------------------------------- update
     def update(self, q: np.ndarray, v: np.ndarray) -> pin.Data:
@@ -99,26 +104,43 @@ class TaskSpace:
     def update_kinematics(self, q: np.ndarray, v: np.ndarray) -> pin.Data:
         """Kinematics only (x, xdot, J, Jdv), without M and nle: cheaper."""
         model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q, v, np.zeros(self.nv))
+        pin.forwardKinematics(model, data, q, v, self._zero_nv)
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacement(model, data, self.fid)
         self._fill(data)
         return data
 
+    def update_contact(self, q: np.ndarray, v: np.ndarray) -> pin.Data:
+        """The least the simulator's contact model needs: x, xdot = J v and J.
+
+        ``Jdv`` is not updated. Rotation coordinates are updated.
+        """
+        model, data, fid = self.model, self.data, self.fid
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacement(model, data, fid)
+        self.S.dot(pin.getFrameJacobian(model, data, fid, _LWA), out=self.J)
+        self.J.dot(v, out=self.xdot)
+        self._coords(data.oMf[fid])
+        return data
+
     def _fill(self, data: pin.Data) -> None:
         model, fid = self.model, self.fid
-        oMf = data.oMf[fid]
-        self.position[:] = oMf.translation
-        self.rotation[:] = oMf.rotation
-        J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
-        np.matmul(self.S, J6, out=self.J)
-        vel = pin.getFrameVelocity(model, data, fid, _LWA).vector  # (6,)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector  # (6,)
-        np.matmul(self.S, vel, out=self.xdot)
-        np.matmul(self.S, acc, out=self.Jdv)
+        S = self.S
+        S.dot(pin.getFrameJacobian(model, data, fid, _LWA), out=self.J)  # (m, nv)
+        S.dot(pin.getFrameVelocity(model, data, fid, _LWA).vector, out=self.xdot)
+        S.dot(pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector, out=self.Jdv)
+        self._coords(data.oMf[fid])
+
+    def _coords(self, oMf: pin.SE3) -> None:
+        pos = self.position
+        pos[:] = oMf.translation
+        if self._all_lin:
+            self._Rsel.dot(pos, out=self.x)
+            return
         if self.lin_rows.size:
-            self.x[self.lin_rows] = (self.R.T @ self.position)[self.idx[self.lin_rows]]
+            self.x[self.lin_rows] = self._Rsel_lin @ pos
         if self.has_rotation:
+            self.rotation[:] = oMf.rotation
             if self.R_ref is None:
                 self.R_ref = self.rotation.copy()
             err = pin.log3(self.rotation @ self.R_ref.T)  # world frame, (3,)

@@ -179,3 +179,21 @@ def test_lyapunov_function_never_increases(seed):
         v_prev = v
     assert v_prev < V0
     assert abs(e_f) < 0.2
+
+
+def test_basis_rotation_path_matches_exact():
+    """Stepping t by a fixed dt uses the rotation shortcut; it stays within 1e-11 of the
+    exact cos/sin and resynchronises on any other step."""
+    b = FourierBasis(11, 1.4)
+    ref = FourierBasis(11, 1.4)
+    rotated = 0
+    for k in range(5000):
+        t = k * 1e-4 - 0.0833
+        b.update(t)
+        ref._exact(t)
+        rotated += b._nrot > 0
+        np.testing.assert_allclose(b.ZZd, ref.ZZd, atol=1e-11)
+    assert rotated > 4900
+    b.update(0.123456)  # a jump: exact again
+    ref._exact(0.123456)
+    np.testing.assert_array_equal(b.ZZd, ref.ZZd)
