@@ -163,7 +163,7 @@ class FatContactTarget(ContactReference):
 
     @property
     def omega(self) -> np.ndarray:
-        """Omega (n,) [m] of the last step (eq. 4, summed)."""
+        """Omega (n,) [N] of the last step (eq. 4, summed)."""
         return np.array(self._omega)
 
     def reset(self) -> None:

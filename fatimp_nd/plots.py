@@ -30,8 +30,13 @@ def _contact_span(ax, traj: Trajectory, k: int) -> None:
         ax.axvline(t0, color="0.6", ls=":", lw=1)
 
 
-def plot_force(traj: Trajectory, path: Path) -> Path | None:
-    """Force tracking on every force axis (paper Fig. 1 and 4), with the error below."""
+def plot_force(traj: Trajectory, path: Path, window_start: float | None = None) -> Path | None:
+    """Force tracking on every force axis (paper Fig. 1 and 4), with the error below.
+
+    The error panel is scaled to the metric window (t >= window_start, default 0.5 s or
+    half the run), where the figures in metrics.json are measured; larger transients
+    before it run off the panel.
+    """
     fa = traj.force_axes
     if not fa:
         return None
@@ -48,8 +53,18 @@ def plot_force(traj: Trajectory, path: Path) -> Path | None:
         a0.set_ylabel(f"force along {name} [N]")
         a0.set_title(f"Force tracking in {name} ({traj.meta.get('name', '')})")
         a0.legend(loc="best", fontsize=8)
-        a1.plot(t, f - fd, "C3", lw=0.8)
+        err = f - fd
+        a1.plot(t, err, "C3", lw=0.8)
         a1.axhline(0, color="k", lw=0.5)
+        ws = window_start if window_start is not None else traj.meta.get(
+            "window_start", min(0.5, float(t[-1]) / 2))
+        win = t >= ws
+        if win.any():
+            lim = 1.5 * float(np.max(np.abs(err[win]))) + 1e-6
+            a1.set_ylim(-lim, lim)
+            a1.axvspan(ws, t[-1], color="C2", alpha=0.08, lw=0)
+            a1.set_title(f"error, scaled to the metric window t >= {ws:g} s (shaded)",
+                         fontsize=9)
         a1.set_ylabel("$f_e - f_d$ [N]")
         a1.set_xlabel("t [s]")
         for a in (a0, a1):
@@ -130,7 +145,7 @@ def plot_estimates(traj: Trajectory, path: Path) -> Path | None:
     if not names or not traj.force_axes:
         return None
     t = traj["t"]
-    units = {"g_hat": "N", "gdot_hat": "N/s", "dke_hat": "N/m", "omega": "m"}
+    units = {"g_hat": "N", "gdot_hat": "N/s", "dke_hat": "N/m", "omega": "N"}
     fig, axs = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names)), sharex=True,
                             squeeze=False)
     for r, nm in enumerate(names):

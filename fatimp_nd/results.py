@@ -95,6 +95,7 @@ class Trajectory:
             "diagnostics": list(diag),
             "dt": exp.simulation.dt,
             "control_dt": exp.simulation.control_dt,
+            "window_start": exp.metrics.window_start,
         }
         traj = cls(a, meta)
         traj._fi = np.array([i for i, x in enumerate(exp.task.axes) if x.is_force], dtype=int)
@@ -190,11 +191,18 @@ def atomic_write(path: Path, writer: Callable[[str], Any], suffix: str = "") -> 
     os.close(fd)
     try:
         writer(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_json(path: Path, obj: Any) -> None:

@@ -1,9 +1,10 @@
 """The paper's two cases (Section III) meet the reproduction targets of docs/results.md.
 
 Targets over t in [0.5, 1.0] s: max force error <= 0.1 N, y RMS error <= 0.1 mm, and the
-same run with adaptation disabled has >= 10x the RMS force error. Contact: case 1 never
-loses contact after first contact; case 2 bounces off once, for a few ms, at the printed
-4.9 mm jump of x_e(t) at t = 0.25333 s (documented shortfall), and never after t = 0.27 s.
+same run with adaptation disabled has >= 10x the RMS force error, and no contact loss
+after first contact. Case 2 ships with the weight-norm projection (beyond the paper);
+with the paper's unbounded law it bounces off once, for ~2 ms, at the printed 4.9 mm
+jump of x_e(t) at t = 0.25333 s (finger_case2_paper_law.toml, documented shortfall).
 """
 
 import copy
@@ -16,8 +17,6 @@ from conftest import CONFIGS
 from fatimp_nd import config
 from fatimp_nd.results import compute_metrics
 from fatimp_nd.sim import simulate
-
-pytestmark = pytest.mark.slow
 
 
 def run(name, **fat):
@@ -52,16 +51,22 @@ def test_case1_force_and_position(case1):
 def test_case2_force_and_position(case2):
     tr, m = case2
     assert m["x"]["force_max_error"] <= 0.1
+    assert m["x"]["contact_losses"] == 0
     assert m["y"]["position_rms_error"] <= 1e-4
-    # the one bounce at the printed jump of x_e; none after it
-    t, f = tr["t"], tr["f"][:, 0]
-    lost = (f <= 0) & (t > m["x"]["first_contact_time"])
-    assert m["x"]["contact_losses"] <= 1
-    assert not lost[t > 0.27].any()
-    assert m["x"]["contact_loss_time"] < 0.005
     # the paper's reported overshoot near 0.24-0.26 s at the triangle's corner
+    t, f = tr["t"], tr["f"][:, 0]
     k = int(np.argmax(f))
     assert 0.24 <= t[k] <= 0.26
+
+
+def test_case2_paper_law_bounces_once():
+    tr, m = run("finger_case2_paper_law.toml")
+    assert m["x"]["force_max_error"] <= 0.1
+    t, f = tr["t"], tr["f"][:, 0]
+    lost = (f <= 0) & (t > m["x"]["first_contact_time"])
+    assert m["x"]["contact_losses"] == 1
+    assert lost.any() and 0.2533 <= t[lost].min() < 0.26 and t[lost].max() < 0.27
+    assert m["x"]["contact_loss_time"] < 0.005
 
 
 @pytest.mark.parametrize("name", ["finger_case1.toml", "finger_case2.toml"])
