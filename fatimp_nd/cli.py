@@ -48,8 +48,9 @@ def summary(metrics: dict) -> str:
                 f"RMS {m['force_rms_error']:.4f} N, max {m['force_max_error']:.4f} N; "
                 f"contact losses {m['contact_losses']}; overshoot {m['overshoot']:.3f} N")
         elif "position_rms_error" in m:
-            lines.append(f"  {ax}: position error RMS {m['position_rms_error'] * 1e3:.4f} mm, "
-                         f"max {m['position_max_error'] * 1e3:.4f} mm")
+            unit, k = ("mrad", 1e3) if ax.startswith("r") else ("mm", 1e3)
+            lines.append(f"  {ax}: position error RMS {m['position_rms_error'] * k:.3g} {unit}, "
+                         f"max {m['position_max_error'] * k:.3g} {unit}")
     lines.append(f"  peak joint torque {metrics['peak_joint_torque']:.3f} N m, "
                  f"saturations {metrics['torque_saturations']}")
     return "\n".join(lines)
