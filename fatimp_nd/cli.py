@@ -74,6 +74,15 @@ def build_parser() -> argparse.ArgumentParser:
 _EXTENSIONS: list = []
 
 
+def _register_replay(sub) -> None:
+    from .replay import register
+
+    register(sub)
+
+
+_EXTENSIONS.append(_register_replay)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fatimp`` console script; returns the exit code."""
     parser = build_parser()

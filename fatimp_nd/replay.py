@@ -1,0 +1,751 @@
+"""Meshcat replay of a run: live in a browser, or as one standalone HTML file.
+
+The scene holds the robot (its URDF visuals and meshes, loaded by Pinocchio's
+meshcat visualiser), one slab per force axis whose face sits at x_e(t) along the
+force axis and whose colour follows k_e(t), the measured contact force as an
+arrow (a fixed scale in m per N, chosen from the robot's size), the desired path
+and the tip trace, which grows as the run plays.
+
+The whole motion is one meshcat animation (keyframes subsampled to ``fps``), so
+the live viewer and the HTML file play the same thing, at ``speed`` times real
+time, in a loop, with meshcat's play / pause / time controls. The live server
+listens on 127.0.0.1 only; the HTML file needs no server and no network.
+
+Units: positions [m], forces [N], stiffness [N/m], time [s].
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import gzip
+import json
+import math
+import os
+import struct
+import subprocess
+import sys
+import time
+import webbrowser
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .exceptions import RobotError, RunDirError
+
+#: files a run directory must hold for a replay
+REPLAY_FILES = ("trajectory.npz", "config.toml")
+
+ROOT = "/meshcat/fatimp"
+ROBOT_NODE = "fatimp/robot"  # Pinocchio's root node name (under /meshcat)
+ARROW_COLOR = 0xD62728
+TRACE_COLOR = 0x1F3A93
+DESIRED_COLOR = 0x2CA02C
+COLORMAP = "viridis"
+TRACE_CHUNKS = 60  # the tip trace is revealed in this many pieces
+MAX_LINE_POINTS = 3000
+FOV = 30.0  # [deg] the camera's vertical field of view
+
+
+# ---------------------------------------------------------------------- loading
+@dataclass
+class ReplayData:
+    """What a replay needs from a run directory."""
+
+    directory: Path
+    traj: Any  # results.Trajectory
+    exp: Any  # config.Experiment
+    robot: Any  # robot.RobotModel
+    visual_model: Any  # pin.GeometryModel
+
+
+def load_run(run_dir: str | Path) -> ReplayData:
+    """Load a run directory's trajectory, resolved config, robot and visual model.
+
+    Raises:
+        RunDirError: the directory or one of its files is missing, or the
+            trajectory was recorded on another robot than the config loads.
+        RobotError: a visual mesh of the URDF cannot be found.
+    """
+    from .config import load
+    from .results import Trajectory
+    from .sim import build_robot
+
+    d = Path(run_dir)
+    if not d.is_dir():
+        raise RunDirError(f"{d}: no such run directory ('fatimp run CONFIG --out DIR' makes one)")
+    for name in REPLAY_FILES:
+        if not (d / name).is_file():
+            raise RunDirError(f"{d}: missing {name}; a run directory holds "
+                              f"{', '.join(REPLAY_FILES)} (rerun 'fatimp run CONFIG --out {d}')")
+    traj = Trajectory.load(d)
+    exp = load(d / "config.toml")
+    robot = build_robot(exp)
+    meta = traj.meta
+    q = traj["q"] if "q" in traj else None
+    rec = meta.get("robot", "?")
+    if q is None or q.ndim != 2 or len(q) == 0:
+        raise RunDirError(f"{d / 'trajectory.npz'}: holds no joint trajectory q")
+    if rec != robot.source or meta.get("nq") != robot.nq or q.shape[1] != robot.nq:
+        raise RunDirError(
+            f"{d / 'trajectory.npz'}: recorded on robot {rec} (nq = {meta.get('nq')}), but "
+            f"{d / 'config.toml'} loads {robot.source} (nq = {robot.nq}); the files come from "
+            "different runs")
+    for key in ("t", "position"):
+        if key not in traj:
+            raise RunDirError(f"{d / 'trajectory.npz'}: has no '{key}' array")
+    return ReplayData(d, traj, exp, robot, visual_geometry(robot))
+
+
+def package_dirs(robot) -> list[str]:
+    """Directories ``package://`` URIs resolve against: the robot's and their parents."""
+    dirs: list[str] = []
+    for p in robot.package_dirs:
+        for c in (str(p), os.path.dirname(str(p))):
+            if c and c not in dirs:
+                dirs.append(c)
+    return dirs
+
+
+def visual_geometry(robot):
+    """The URDF's visual GeometryModel; :class:`RobotError` naming a missing mesh."""
+    import pinocchio as pin
+
+    if robot.urdf_path is None:
+        raise RobotError(f"{robot.source}: no URDF file to read the visuals from")
+    dirs = package_dirs(robot)
+    try:
+        geom = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL,
+                                     package_dirs=dirs)
+    except (ValueError, RuntimeError) as e:
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise RobotError(f"{robot.urdf_path}: cannot load the visual meshes ({msg}; "
+                         f"package:// searched in {', '.join(dirs)})") from e
+    for g in geom.geometryObjects:
+        path = g.meshPath
+        if path and path not in ("BOX", "CYLINDER", "SPHERE", "CAPSULE", "CONE") \
+                and not os.path.isfile(path):
+            raise RobotError(f"{robot.urdf_path}: visual '{g.name}': mesh file not found: {path}")
+    return geom
+
+
+# ---------------------------------------------------------------------- commands
+class _Command(dict):
+    """A lowered meshcat command (what ``ViewerWindow.send`` expects ``lower()`` of)."""
+
+    def lower(self) -> dict:
+        """The command itself."""
+        return self
+
+
+class RecordingWindow:
+    """Stands in for meshcat's ViewerWindow: records every command, sends nothing."""
+
+    def __init__(self):
+        self.commands: list[dict] = []
+
+    def send(self, command) -> None:
+        """Record ``command.lower()``."""
+        self.commands.append(command.lower())
+
+
+def _mat_color(rgb) -> int:
+    r, g, b = (int(round(255 * float(min(max(c, 0.0), 1.0)))) for c in rgb[:3])
+    return r * 65536 + g * 256 + b
+
+
+def _nice(x: float) -> float:
+    """The 1-2-5 series value nearest below-or-at x (x > 0)."""
+    e = math.floor(math.log10(x))
+    m = x / 10 ** e
+    for s in (5.0, 2.0, 1.0):
+        if m >= s:
+            return s * 10 ** e
+    return 10 ** e  # pragma: no cover
+
+
+def _quat_xyzw(R: np.ndarray) -> list[float]:
+    import pinocchio as pin
+
+    c = pin.Quaternion(R).coeffs()  # x, y, z, w
+    return [float(v) for v in c]
+
+
+def _rot_y_to(u: np.ndarray) -> np.ndarray:
+    """A rotation (3, 3) taking the unit y axis to the unit vector u."""
+    y = np.array([0.0, 1.0, 0.0])
+    v = np.cross(y, u)
+    c = float(np.dot(y, u))
+    s = float(np.linalg.norm(v))
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = v / s
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * K + (1 - c) * (K @ K)
+
+
+def _decimate(n: int, most: int) -> np.ndarray:
+    if n <= most:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, most).round().astype(int))
+
+
+# ---------------------------------------------------------------------- the scene
+@dataclass
+class Scene:
+    """A replay scene as meshcat commands, plus what the legend shows."""
+
+    commands: list[dict]
+    legend: dict[str, Any]
+    frames: int
+    duration: float  # [s] of playback (simulated time / speed)
+    tracks: dict[str, list[str]] = field(default_factory=dict)  # node path -> track names
+
+
+def frame_indices(t: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample indices at ``fps`` frames per simulated second, and their times [s].
+
+    Returns (idx (F,), times (F,)); the last sample is always included.
+    """
+    if fps <= 0 or not math.isfinite(fps):
+        raise RunDirError(f"fps must be a positive number, got {fps}")
+    t0, t1 = float(t[0]), float(t[-1])
+    n = int(math.floor((t1 - t0) * fps + 1e-9)) + 1
+    tf = t0 + np.arange(n) / fps
+    if tf[-1] < t1 - 1e-12:
+        tf = np.append(tf, t1)
+    idx = np.clip(np.searchsorted(t, tf - 1e-12), 0, len(t) - 1)
+    return idx, t[idx]
+
+
+def build_scene(data: ReplayData, speed: float = 1.0, fps: float = 60.0) -> Scene:
+    """Every meshcat command of the replay (objects, start poses, camera, animation)."""
+    import matplotlib
+    import meshcat
+    import meshcat.geometry as mg
+    import pinocchio as pin
+    from pinocchio.visualize import MeshcatVisualizer
+
+    from .task_space import rpy_matrix
+
+    if not (speed > 0 and math.isfinite(speed)):
+        raise RunDirError(f"--speed must be a positive number, got {speed}")
+    traj, exp, robot = data.traj, data.exp, data.robot
+    a = traj.arrays
+    t = a["t"]
+    idx, tf = frame_indices(t, fps)
+    keytime = [(float(x) - float(t[0])) / speed for x in tf]  # [s] of playback
+    F = len(idx)
+
+    rec = RecordingWindow()
+    vis = meshcat.Visualizer(window=rec)
+    model = robot.model
+    vmodel = data.visual_model
+    viz = MeshcatVisualizer(model, None, vmodel)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        viz.initViewer(viewer=vis)
+        viz.loadViewerModel(rootNodeName=ROBOT_NODE)
+    pdata = model.createData()
+    gdata = vmodel.createData()
+
+    # ---- robot poses at the frames, and the scene's extent
+    q = a["q"]
+    poses: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {
+        viz.getViewerNodeName(g, pin.GeometryType.VISUAL): [] for g in vmodel.geometryObjects}
+    first_T: dict[str, np.ndarray] = {}
+    points = []
+    names = list(poses)
+    for k, i in enumerate(idx):
+        pin.forwardKinematics(model, pdata, q[i])
+        pin.updateFramePlacements(model, pdata)
+        pin.updateGeometryPlacements(model, pdata, vmodel, gdata)
+        for j, g in enumerate(vmodel.geometryObjects):
+            M = gdata.oMg[j]
+            poses[names[j]].append((M.translation.copy(), M.rotation.copy()))
+            if k == 0:
+                T = M.homogeneous.copy()
+                T[:3, :3] = T[:3, :3] @ np.diag(g.meshScale)
+                first_T[names[j]] = T
+        points.extend(f.translation.copy() for f in pdata.oMf)
+        points.extend(m.translation.copy() for m in gdata.oMg)
+    pos = a["position"]  # (N, 3) controlled frame in the world [m]
+    points.extend(pos[_decimate(len(pos), 500)])
+    P = np.array(points)
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    size = max(float(np.linalg.norm(hi - lo)), 0.02)  # [m] robot + path extent
+
+    tracks: dict[str, dict[str, tuple[str, list]]] = {}
+
+    def track(path: str, name: str, jstype: str, values: list) -> None:
+        tracks.setdefault(path, {})[name] = (jstype, values)
+
+    for path in names:
+        full = "/meshcat/" + path
+        track(full, "position", "vector3", [list(map(float, p)) for p, _ in poses[path]])
+        track(full, "quaternion", "quaternion", [_quat_xyzw(R) for _, R in poses[path]])
+
+    # ---- task frame, force axes
+    R = rpy_matrix(exp.task.rotation_rpy)  # task frame in the world, (3, 3)
+    axes = traj.axes
+    lin = [(i, "xyz".index(ax)) for i, ax in enumerate(axes) if ax in ("x", "y", "z")]
+    legend: dict[str, Any] = {"name": traj.meta.get("name", ""), "robot": robot.source,
+                              "speed": speed, "fps": fps, "t0": float(t[0]),
+                              "t1": float(t[-1]), "frames": F, "surfaces": []}
+    cmap = matplotlib.colormaps[COLORMAP]
+    force_axes = traj.force_axes
+    for k, ax in enumerate(force_axes):
+        if ax not in ("x", "y", "z"):
+            continue
+        n = R[:, "xyz".index(ax)]
+        u = R[:, ("xyz".index(ax) + 1) % 3]
+        w = np.cross(n, u)
+        su, sw = pos @ u, pos @ w
+        width_u = max(float(su.max() - su.min()) + 0.3 * size, 0.3 * size)
+        width_w = max(float(sw.max() - sw.min()) + 0.3 * size, 0.3 * size)
+        cu, cw = 0.5 * (su.max() + su.min()), 0.5 * (sw.max() + sw.min())
+        thick = 0.08 * size
+        xe = a["xe"][:, k]
+        ke = a["ke"][:, k]
+        kmin, kmax = float(ke.min()), float(ke.max())
+        span = kmax - kmin if kmax - kmin > 1e-12 * max(abs(kmax), 1.0) else 1.0
+        path = f"{ROOT}/surface_{ax}"
+        vis[path].set_object(mg.Box([width_u, width_w, thick]),
+                             mg.MeshLambertMaterial(color=_mat_color(cmap(0.5)),
+                                                    opacity=0.5, transparent=True))
+        rec.commands[-1]["object"]["object"]["name"] = "slab"  # the colour track's target
+        Rs = np.column_stack([u, w, n])
+        centre = [cu * u + cw * w + n * (xe[i] + thick / 2) for i in idx]
+        T0 = np.eye(4)
+        T0[:3, :3] = Rs
+        T0[:3, 3] = centre[0]
+        vis[path].set_transform(T0)
+        track(path, "position", "vector3", [list(map(float, c)) for c in centre])
+        track(path, "slab.material.color", "color",
+              [list(map(float, cmap((ke[i] - kmin) / span)[:3])) for i in idx])
+        legend["surfaces"].append({"axis": ax, "ke_min": kmin, "ke_max": kmax,
+                                   "xe_min": float(xe.min()), "xe_max": float(xe.max()),
+                                   "colormap": COLORMAP,
+                                   "colors": [matplotlib.colors.to_hex(cmap(s))
+                                              for s in np.linspace(0, 1, 9)]})
+
+    # ---- the measured contact force: an arrow from the contact point along the force
+    # the robot exerts on the surface (into the slab, which is see-through)
+    fm = a["f_meas"]
+    fw = np.zeros((len(t), 3))
+    for i, c in lin:
+        fw += np.outer(fm[:, i], R[:, c])
+    fnorm = np.linalg.norm(fw, axis=1)
+    fmax = float(fnorm.max()) if len(fnorm) else 0.0
+    if force_axes and fmax > 0:
+        scale = _nice(0.35 * size / fmax)  # [m/N]
+        r_shaft = 0.006 * size
+        head = 0.05 * size
+        base = f"{ROOT}/force"
+        mat = mg.MeshLambertMaterial(color=ARROW_COLOR)
+        vis[base + "/shaft"].set_object(mg.Cylinder(1.0, r_shaft), mat)
+        vis[base + "/head"].set_object(mg.Cylinder(head, radiusTop=0.0,
+                                                   radiusBottom=2.5 * r_shaft), mat)
+        bp, bq, bs, hp, hs, sp, ss = [], [], [], [], [], [], []
+        for i in idx:
+            f = float(fnorm[i])
+            L = scale * f
+            udir = fw[i] / f if f > 1e-9 else np.array([0.0, 1.0, 0.0])
+            bp.append(list(map(float, pos[i])))
+            bq.append(_quat_xyzw(_rot_y_to(udir)))
+            shown = L > 1e-6 * size
+            bs.append([1.0, 1.0, 1.0] if shown else [1e-6, 1e-6, 1e-6])
+            g = min(1.0, L / (2 * head)) if shown else 1.0
+            hs.append([g, g, g])
+            s = max(L - g * head, 1e-9)
+            hp.append([0.0, s + g * head / 2, 0.0])
+            ss.append([1.0, s, 1.0])
+            sp.append([0.0, s / 2, 0.0])
+        track(base, "position", "vector3", bp)
+        track(base, "quaternion", "quaternion", bq)
+        track(base, "scale", "vector3", bs)
+        track(base + "/head", "position", "vector3", hp)
+        track(base + "/head", "scale", "vector3", hs)
+        track(base + "/shaft", "position", "vector3", sp)
+        track(base + "/shaft", "scale", "vector3", ss)
+        legend["force_scale"] = scale
+        legend["force_max"] = fmax
+
+    # ---- desired path: x_d on position axes; on force axes in contact the position
+    # at which the force would equal f_d, x_e + f_d / k_e; x_d before contact
+    task3 = pos @ R  # (N, 3) controlled frame in task coordinates
+    des = task3.copy()
+    fi = {ax: k for k, ax in enumerate(force_axes)}
+    for i, c in lin:
+        xd = a["xd"][:, i].copy()
+        if axes[i] in fi:
+            k = fi[axes[i]]
+            ke = a["ke"][:, k]
+            inc = (a["phase"][:, k] > 0) & (ke > 0)
+            xd[inc] = a["xe"][inc, k] + a["fd"][inc, k] / ke[inc]
+        des[:, c] = xd
+    desw = des @ R.T
+    keep = _decimate(len(t), MAX_LINE_POINTS)
+    vis[f"{ROOT}/desired"].set_object(
+        mg.Line(mg.PointsGeometry(desw[keep].T.astype(np.float32)),
+                mg.LineBasicMaterial(color=DESIRED_COLOR)))
+
+    # ---- tip trace, revealed chunk by chunk
+    nch = max(1, min(TRACE_CHUNKS, F - 1))
+    bounds = np.linspace(0, F - 1, nch + 1).round().astype(int)
+    per = max(2, MAX_LINE_POINTS // nch)
+    for c in range(nch):
+        i0, i1 = int(idx[bounds[c]]), int(idx[bounds[c + 1]])
+        seg = np.arange(i0, i1 + 1)
+        seg = seg[_decimate(len(seg), per)]
+        if len(seg) < 2:
+            seg = np.array([i0, min(i1 + 1, len(t) - 1)])
+        path = f"{ROOT}/trace/{c:03d}"
+        vis[path].set_object(mg.Line(mg.PointsGeometry(pos[seg].T.astype(np.float32)),
+                                     mg.LineBasicMaterial(color=TRACE_COLOR)))
+        on = [False] * F
+        for k in range(bounds[c + 1], F):
+            on[k] = True
+        if c == 0:
+            on = [k >= 1 for k in range(F)]
+        vis[path].set_property("visible", on[0])
+        track(path, "visible", "bool", on)
+
+    # ---- view: up is against gravity; the camera orbits the scene's centre
+    g = np.asarray(exp.robot.gravity, dtype=float)
+    up = -g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, 0.0, 1.0])
+    e = np.eye(3)[int(np.argmin(np.abs(np.eye(3) @ up)))]
+    ax_x = e - up * float(e @ up)
+    ax_x /= np.linalg.norm(ax_x)
+    ax_y = np.cross(up, ax_x)
+    Rup = np.vstack([ax_x, ax_y, up])  # world -> display (rows)
+    centre = 0.5 * (lo + hi)
+    Tdisp = np.eye(4)
+    Tdisp[:3, :3] = Rup
+    Tdisp[:3, 3] = -Rup @ centre
+    vis["/meshcat"].set_transform(Tdisp)
+    Pd = (P - centre) @ Rup.T
+    radius = max(float(np.max(np.linalg.norm(Pd, axis=1))), 0.01)
+    # look along the direction in which the scene is thinnest (a planar robot face on)
+    _, _, Vt = np.linalg.svd(Pd - Pd.mean(axis=0), full_matrices=False)
+    view = Vt[-1]
+    if view @ np.array([0.0, -1.0, 0.0]) < 0:
+        view = -view
+    view = view + 0.25 * np.array([0.0, 0.0, 1.0]) + 0.12 * np.array([1.0, 0.0, 0.0])
+    view /= np.linalg.norm(view)
+    dist = 1.3 * radius / math.tan(math.radians(FOV) / 2)
+    cam = view * dist
+    camnode = vis["/Cameras/default/rotated/<object>"]
+    camnode.set_property("position", [float(cam[0]), float(cam[2]), float(-cam[1])])
+    camnode.set_property("fov", FOV)
+    camnode.set_property("near", dist / 100)
+    camnode.set_property("far", dist * 100)
+    zmin = float(Pd[:, 2].min())
+    cell = _nice(size / 8)
+    Tg = np.diag([cell / 0.5] * 3 + [1.0])  # meshcat's grid: 0.5 m cells, 20 m wide
+    Tg[2, 3] = zmin - 0.02 * size
+    vis["/Grid"].set_transform(Tg)
+    Ta = Tdisp.copy()
+    Ta[:3, :3] = Ta[:3, :3] * (0.15 * size / 0.5)
+    vis["/Axes"].set_transform(Ta)
+    vis["/Background"].set_property("visible", False)  # the page's colour shows
+    legend["grid_cell"] = cell
+    legend["size"] = size
+
+    # ---- start poses of the robot, then the animation
+    for path, T in first_T.items():
+        vis["/meshcat/" + path].set_transform(T)
+    anims = []
+    for path, tr in tracks.items():
+        anims.append({"path": path, "clip": {"fps": 1.0, "name": "default", "tracks": [
+            {"name": name if "." in name else "." + name, "type": jstype,
+             "keys": [{"time": keytime[k], "value": v} for k, v in enumerate(values)]}
+            for name, (jstype, values) in tr.items()]}})
+    rec.commands.append({"type": "set_animation", "path": "", "animations": anims,
+                         "options": {"play": True, "repetitions": float("inf"),
+                                     "clampWhenFinished": True}})
+    return Scene(rec.commands, legend, F, keytime[-1],
+                 {p: list(tr) for p, tr in tracks.items()})
+
+
+# ---------------------------------------------------------------------- HTML
+def _pack_commands(commands: list[dict]) -> str:
+    """gzip(length-prefixed msgpack commands), base64-encoded."""
+    import umsgpack
+
+    parts = []
+    for c in commands:
+        b = umsgpack.packb(c)
+        parts.append(struct.pack("<I", len(b)) + b)
+    return base64.b64encode(gzip.compress(b"".join(parts), mtime=0)).decode("ascii")
+
+
+def _viewer_js() -> str:
+    import meshcat
+
+    p = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+    return p.read_text(encoding="utf-8")
+
+
+def static_html(scene: Scene) -> str:
+    """One standalone HTML page: meshcat's viewer, the scene, its animation, a legend."""
+    lg = scene.legend
+    rows = []
+    for s in lg["surfaces"]:
+        grad = ", ".join(s["colors"])
+        rows.append(
+            f'<div>surface ({s["axis"]}): colour = k<sub>e</sub></div>'
+            f'<div class="bar" style="background: linear-gradient(to right, {grad})"></div>'
+            f'<div class="ends"><span>{s["ke_min"]:.4g} N/m</span>'
+            f'<span>{s["ke_max"]:.4g} N/m</span></div>')
+    if "force_scale" in lg:
+        mm = lg["force_scale"] * 1e3
+        rows.append(f'<div><span class="sw" style="background:#{ARROW_COLOR:06x}"></span>'
+                    f'measured force, {mm:.3g} mm per N (max {lg["force_max"]:.3g} N)</div>')
+    rows.append(f'<div><span class="sw" style="background:#{TRACE_COLOR:06x}"></span>'
+                'tip trace</div>')
+    rows.append(f'<div><span class="sw" style="background:#{DESIRED_COLOR:06x}"></span>'
+                'desired path</div>')
+    rows.append(f'<div class="dim">grid cell {lg["grid_cell"] * 1e3:.3g} mm; '
+                f'{lg["speed"]:g}&times; real time, {lg["fps"]:g} frames/s</div>')
+    legend_html = "\n".join(rows)
+    title = f'{lg["name"]} &mdash; {lg["robot"]}'
+    data = _pack_commands(scene.commands)
+    return f"""<!DOCTYPE html>
+<html>
+<head><meta charset="utf-8"><title>fatimp replay: {lg["name"]}</title>
+<style>
+body {{ margin: 0; font: 13px/1.35 sans-serif;
+  background: linear-gradient(#fafafc, #c4cad6); }}
+#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+#legend {{ position: absolute; left: 10px; bottom: 10px; background: rgba(255,255,255,0.85);
+  padding: 8px 10px; border-radius: 4px; color: #222; min-width: 230px; }}
+#legend .bar {{ height: 10px; margin: 2px 0; }}
+#legend .ends {{ display: flex; justify-content: space-between; font-size: 11px; }}
+#legend .sw {{ display: inline-block; width: 18px; height: 4px; margin: 0 6px 3px 0;
+  vertical-align: middle; }}
+#legend .dim {{ color: #666; font-size: 11px; }}
+#clock {{ font-weight: bold; }}
+</style></head>
+<body>
+<div id="meshcat-pane"></div>
+<div id="legend"><div><b>{title}</b></div>
+<div>t = <span id="clock">0.000</span> s of {lg["t1"]:.3g} s</div>
+{legend_html}
+</div>
+<script>
+{_viewer_js()}
+</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+var FATIMP_SPEED = {lg["speed"]!r}, FATIMP_T0 = {lg["t0"]!r};
+var FATIMP_DATA = "{data}";
+function fatimp_load() {{
+  var bin = atob(FATIMP_DATA), bytes = new Uint8Array(bin.length);
+  for (var i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+  var stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
+  return new Response(stream).arrayBuffer().then(function (buf) {{
+    var view = new DataView(buf), off = 0, n = 0;
+    while (off < buf.byteLength) {{
+      var len = view.getUint32(off, true);
+      viewer.handle_command_bytearray(new Uint8Array(buf, off + 4, len));
+      off += 4 + len; n += 1;
+    }}
+    document.body.setAttribute("data-fatimp-commands", String(n));
+    var m = /[#&]t=([0-9.eE+-]+)/.exec(location.hash);
+    if (m) {{  // replay.html#t=0.5 shows the run paused at t = 0.5 s
+      viewer.animator.pause();
+      viewer.animator.seek((parseFloat(m[1]) - FATIMP_T0) / FATIMP_SPEED);
+      viewer.animator.display_progress((parseFloat(m[1]) - FATIMP_T0) / FATIMP_SPEED);
+    }}
+    document.body.setAttribute("data-fatimp-ready", "1");
+  }});
+}}
+fatimp_load().catch(function (e) {{
+  document.getElementById("legend").innerHTML += "<div style='color:red'>cannot load the " +
+    "scene: " + e + " (needs a browser with DecompressionStream)</div>";
+}});
+setInterval(function () {{
+  var a = viewer.animator;
+  if (a) document.getElementById("clock").textContent =
+    (FATIMP_T0 + a.time * FATIMP_SPEED).toFixed(3);
+}}, 50);
+</script>
+</body>
+</html>
+"""
+
+
+def write_html(scene: Scene, path: str | Path) -> int:
+    """Write the standalone HTML atomically; returns its size [bytes]."""
+    from .results import atomic_write
+
+    text = static_html(scene)
+    path = Path(path)
+    if path.is_dir():
+        raise RunDirError(f"{path}: is a directory; --html takes a file name, e.g. replay.html")
+    try:
+        atomic_write(path, lambda p: Path(p).write_text(text, encoding="utf-8"), suffix=".html")
+    except OSError as e:
+        raise RunDirError(f"{path}: cannot write the HTML file ({e.strerror})") from e
+    return path.stat().st_size
+
+
+# ---------------------------------------------------------------------- live server
+_SERVER_CODE = """
+import functools, tornado.web
+_listen = tornado.web.Application.listen
+tornado.web.Application.listen = lambda self, port, address="127.0.0.1", **kw: \\
+    _listen(self, port, address="127.0.0.1", **kw)
+import meshcat.servers.zmqserver as z
+z.main()
+"""
+
+
+class LocalServer:
+    """A meshcat server bound to 127.0.0.1 (web page, websocket and ZMQ), as a subprocess."""
+
+    def __init__(self, timeout: float = 30.0):
+        self.proc = subprocess.Popen(
+            [sys.executable, "-u", "-c", _SERVER_CODE],
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, start_new_session=True)
+        self.zmq_url = self.web_url = ""
+        t_end = time.monotonic() + timeout
+        assert self.proc.stdout is not None
+        while not self.web_url:
+            line = self.proc.stdout.readline().decode("utf-8", "replace").strip()
+            if line.startswith("zmq_url="):
+                self.zmq_url = line.split("=", 1)[1]
+            elif line.startswith("web_url="):
+                self.web_url = line.split("=", 1)[1]
+            elif not line and self.proc.poll() is not None:
+                raise RunDirError(f"the meshcat server exited with code {self.proc.returncode}")
+            if time.monotonic() > t_end:
+                self.close()
+                raise RunDirError("the meshcat server did not start within "
+                                  f"{timeout:.0f} s")
+        import zmq
+
+        self.context = zmq.Context.instance()
+        self.socket = self.context.socket(zmq.REQ)
+        self.socket.connect(self.zmq_url)
+
+    def send(self, cmd: dict) -> None:
+        """Send one lowered command and wait for the server's acknowledgement."""
+        import umsgpack
+
+        self.socket.send_multipart([cmd["type"].encode(), cmd.get("path", "").encode(),
+                                    umsgpack.packb(cmd)])
+        self.socket.recv()
+
+    def close(self) -> None:
+        """Stop the server."""
+        if getattr(self, "socket", None) is not None:
+            self.socket.close(linger=0)
+            self.socket = None
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(5)
+            except subprocess.TimeoutExpired:  # pragma: no cover
+                self.proc.kill()
+                self.proc.wait()
+
+
+def legend_text(scene: Scene) -> str:
+    """The legend, as terminal lines."""
+    lg = scene.legend
+    out = [f"replay of {lg['name']} ({lg['robot']}): t = {lg['t0']:.3g} .. {lg['t1']:.3g} s, "
+           f"{scene.frames} frames at {lg['fps']:g} fps, {lg['speed']:g}x real time "
+           f"({scene.duration:.3g} s per loop)"]
+    for s in lg["surfaces"]:
+        out.append(f"  surface {s['axis']}: face at x_e in [{s['xe_min']:.4g}, {s['xe_max']:.4g}] "
+                   f"m, colour ({s['colormap']}) k_e from {s['ke_min']:.4g} to "
+                   f"{s['ke_max']:.4g} N/m")
+    if "force_scale" in lg:
+        out.append(f"  force arrow (red): {lg['force_scale'] * 1e3:.3g} mm per N "
+                   f"(max {lg['force_max']:.3g} N); tip trace blue, desired path green; "
+                   f"grid cell {lg['grid_cell'] * 1e3:.3g} mm")
+    return "\n".join(out)
+
+
+# ---------------------------------------------------------------------- entry points
+def replay_run(run_dir: str | Path, speed: float = 1.0, html: str | Path | None = None,
+               open_browser: bool = False, fps: float = 60.0, *, hold: bool = True,
+               echo=print) -> Scene:
+    """Replay a run directory in meshcat.
+
+    Args:
+        run_dir: the run directory (``fatimp run`` writes one).
+        speed: playback speed, 1 = real time.
+        html: write a standalone HTML file here instead of starting a server.
+        open_browser: open the HTML file, or the live viewer, in the web browser.
+        fps: keyframes per simulated second.
+        hold: live mode only: keep the server up until Ctrl-C (False returns at once,
+            for tests, leaving ``scene.server`` running for the caller to close).
+        echo: where messages go.
+
+    Returns:
+        The scene that was played or written.
+    """
+    data = load_run(run_dir)
+    scene = build_scene(data, speed=speed, fps=fps)
+    if html is not None:
+        size = write_html(scene, html)
+        echo(legend_text(scene))
+        echo(f"wrote {html}: {size / 1e6:.2f} MB ({scene.frames} frames); "
+             "open it in a browser, no server needed")
+        if open_browser:
+            webbrowser.open(Path(html).resolve().as_uri(), new=2)
+        return scene
+    server = LocalServer()
+    try:
+        for c in scene.commands:
+            server.send(c)
+        echo(legend_text(scene))
+        echo(f"meshcat: open {server.web_url} (listening on 127.0.0.1 only)")
+        if open_browser:
+            webbrowser.open(server.web_url, new=2)
+        if not hold:
+            scene.server = server  # type: ignore[attr-defined]
+            return scene
+        echo("playing in a loop; Ctrl-C to stop")
+        try:
+            while server.proc.poll() is None:
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            echo("")
+    finally:
+        if hold:
+            server.close()
+    return scene
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    replay_run(args.run_dir, speed=args.speed, html=args.html, open_browser=args.open,
+               fps=args.fps)
+    return 0
+
+
+def register(sub) -> None:
+    """Add the ``replay`` subcommand to the ``fatimp`` parser."""
+    p = sub.add_parser("replay", help="play a run in meshcat (live or as a standalone HTML file)")
+    p.add_argument("run_dir", help="run directory written by 'fatimp run'")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="playback speed, 1 = real time (default 1)")
+    p.add_argument("--html", metavar="FILE",
+                   help="write one standalone HTML file (plays offline) instead of serving")
+    p.add_argument("--open", action="store_true", help="open it in the web browser")
+    p.add_argument("--fps", type=float, default=60.0,
+                   help="keyframes per simulated second (default 60)")
+    p.set_defaults(func=_cmd_replay)
+
+
+def scene_summary(scene: Scene) -> str:
+    """The scene's commands as JSON (without mesh payloads), for debugging."""
+    slim = [{k: v for k, v in c.items() if k != "object"} for c in scene.commands]
+    return json.dumps(slim)[:2000]
