@@ -222,11 +222,16 @@ def frame_indices(t: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
 
 def build_scene(data: ReplayData, speed: float = 1.0, fps: float = 60.0) -> Scene:
     """Every meshcat command of the replay (objects, start poses, camera, animation)."""
+    import warnings
+
     import matplotlib
-    import meshcat
-    import meshcat.geometry as mg
     import pinocchio as pin
-    from pinocchio.visualize import MeshcatVisualizer
+
+    with warnings.catch_warnings():  # pyzmq's DeprecationWarning on meshcat's import
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.geometry as mg
+        from pinocchio.visualize import MeshcatVisualizer
 
     from .task_space import rpy_matrix
 
@@ -244,8 +249,6 @@ def build_scene(data: ReplayData, speed: float = 1.0, fps: float = 60.0) -> Scen
     model = robot.model
     vmodel = data.visual_model
     viz = MeshcatVisualizer(model, None, vmodel)
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         viz.initViewer(viewer=vis)
@@ -315,7 +318,8 @@ def build_scene(data: ReplayData, speed: float = 1.0, fps: float = 60.0) -> Scen
         span = kmax - kmin if kmax - kmin > 1e-12 * max(abs(kmax), 1.0) else 1.0
         path = f"{ROOT}/surface_{ax}"
         vis[path].set_object(mg.Box([width_u, width_w, thick]),
-                             mg.MeshLambertMaterial(color=_mat_color(cmap(0.5)),
+                             mg.MeshLambertMaterial(color=_mat_color(cmap((ke[idx[0]] - kmin)
+                                                                          / span)),
                                                     opacity=0.5, transparent=True))
         rec.commands[-1]["object"]["object"]["name"] = "slab"  # the colour track's target
         Rs = np.column_stack([u, w, n])
@@ -456,16 +460,31 @@ def build_scene(data: ReplayData, speed: float = 1.0, fps: float = 60.0) -> Scen
     legend["grid_cell"] = cell
     legend["size"] = size
 
-    # ---- start poses of the robot, then the animation
+    # ---- the scene at t0 without the animation (robot poses with their mesh scales),
+    # then the animation
     for path, T in first_T.items():
         vis["/meshcat/" + path].set_transform(T)
+    for path, tr in tracks.items():
+        if path[len("/meshcat/"):] in first_T or "position" not in tr:
+            continue
+        T = np.eye(4)
+        T[:3, 3] = tr["position"][1][0]
+        if "quaternion" in tr:
+            x, y, z, w_ = tr["quaternion"][1][0]
+            T[:3, :3] = pin.Quaternion(w_, x, y, z).toRotationMatrix()
+        if "scale" in tr:
+            T[:3, :3] = T[:3, :3] @ np.diag(tr["scale"][1][0])
+        vis[path].set_transform(T)
     anims = []
     for path, tr in tracks.items():
         anims.append({"path": path, "clip": {"fps": 1.0, "name": "default", "tracks": [
             {"name": name if "." in name else "." + name, "type": jstype,
              "keys": [{"time": keytime[k], "value": v} for k, v in enumerate(values)]}
             for name, (jstype, values) in tr.items()]}})
-    rec.commands.append({"type": "set_animation", "path": "", "animations": anims,
+    # the server replays its scene tree to each new browser in creation order; a node
+    # of its own, created last, makes the animation arrive after every object
+    rec.commands.append({"type": "set_animation", "path": "/fatimp_animation",
+                         "animations": anims,
                          "options": {"play": True, "repetitions": float("inf"),
                                      "clampWhenFinished": True}})
     return Scene(rec.commands, legend, F, keytime[-1],
@@ -485,10 +504,11 @@ def _pack_commands(commands: list[dict]) -> str:
 
 
 def _viewer_js() -> str:
+    """Meshcat's viewer (three.js and all), gzipped and base64-encoded."""
     import meshcat
 
     p = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
-    return p.read_text(encoding="utf-8")
+    return base64.b64encode(gzip.compress(p.read_bytes(), mtime=0)).decode("ascii")
 
 
 def static_html(scene: Scene) -> str:
@@ -538,17 +558,24 @@ body {{ margin: 0; font: 13px/1.35 sans-serif;
 {legend_html}
 </div>
 <script>
-{_viewer_js()}
-</script>
-<script>
-var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-var FATIMP_SPEED = {lg["speed"]!r}, FATIMP_T0 = {lg["t0"]!r};
+// meshcat's viewer (gzip, base64), then the scene's commands (gzip of length-prefixed
+// msgpack, base64): everything is inline, nothing is fetched from the network
+var FATIMP_VIEWER = "{_viewer_js()}";
 var FATIMP_DATA = "{data}";
-function fatimp_load() {{
-  var bin = atob(FATIMP_DATA), bytes = new Uint8Array(bin.length);
+var FATIMP_SPEED = {lg["speed"]!r}, FATIMP_T0 = {lg["t0"]!r};
+var viewer = null;
+function fatimp_gunzip(b64) {{
+  var bin = atob(b64), bytes = new Uint8Array(bin.length);
   for (var i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
   var stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
-  return new Response(stream).arrayBuffer().then(function (buf) {{
+  return new Response(stream).arrayBuffer();
+}}
+function fatimp_load() {{
+  return fatimp_gunzip(FATIMP_VIEWER).then(function (js) {{
+    (0, eval)(new TextDecoder().decode(js));
+    viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+    return fatimp_gunzip(FATIMP_DATA);
+  }}).then(function (buf) {{
     var view = new DataView(buf), off = 0, n = 0;
     while (off < buf.byteLength) {{
       var len = view.getUint32(off, true);
@@ -570,7 +597,7 @@ fatimp_load().catch(function (e) {{
     "scene: " + e + " (needs a browser with DecompressionStream)</div>";
 }});
 setInterval(function () {{
-  var a = viewer.animator;
+  var a = viewer && viewer.animator;
   if (a) document.getElementById("clock").textContent =
     (FATIMP_T0 + a.time * FATIMP_SPEED).toFixed(3);
 }}, 50);
