@@ -296,7 +296,8 @@ def build_scene(data: ReplayData, speed: float = 1.0, fps: float = 60.0) -> Scen
     R = rpy_matrix(exp.task.rotation_rpy)  # task frame in the world, (3, 3)
     axes = traj.axes
     lin = [(i, "xyz".index(ax)) for i, ax in enumerate(axes) if ax in ("x", "y", "z")]
-    legend: dict[str, Any] = {"name": traj.meta.get("name", ""), "robot": robot.source,
+    shown = robot.urdf_path.name if robot.source == str(robot.urdf_path) else robot.source
+    legend: dict[str, Any] = {"name": traj.meta.get("name", ""), "robot": shown,
                               "speed": speed, "fps": fps, "t0": float(t[0]),
                               "t1": float(t[-1]), "frames": F, "surfaces": []}
     cmap = matplotlib.colormaps[COLORMAP]
@@ -465,8 +466,9 @@ def build_scene(data: ReplayData, speed: float = 1.0, fps: float = 60.0) -> Scen
     for path, T in first_T.items():
         vis["/meshcat/" + path].set_transform(T)
     for path, tr in tracks.items():
-        if path[len("/meshcat/"):] in first_T or "position" not in tr:
-            continue
+        if path[len("/meshcat/"):] in first_T or "position" not in tr or \
+                ("quaternion" not in tr and "scale" not in tr):
+            continue  # robot visuals and surfaces have their start transforms already
         T = np.eye(4)
         T[:3, 3] = tr["position"][1][0]
         if "quaternion" in tr:

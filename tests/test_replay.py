@@ -146,6 +146,13 @@ def test_keyframes_robot_and_surface(finger_run, finger_html):
     box = [c for c in cmds
            if c["type"] == "set_object" and c["path"] == "/meshcat/fatimp/surface_x"]
     thick = box[0]["object"]["geometries"][0]["depth"]
+    # its static pose: normal (the box's local z) along the force axis, world +x here
+    tfs = [c for c in cmds if c["type"] == "set_transform"
+           and c["path"] == "/meshcat/fatimp/surface_x"]
+    assert len(tfs) == 1
+    T = np.array(tfs[0]["matrix"]).reshape(4, 4).T  # meshcat sends column-major
+    np.testing.assert_allclose(T[:3, 2], [1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(T[0, 3] - thick / 2, traj["xe"][idx[0], 0], atol=1e-12)
     pos = np.array([k["value"] for k in surf[".position"]["keys"]])
     np.testing.assert_allclose(pos[:, 0] - thick / 2, traj["xe"][idx, 0], atol=1e-12)
     # ... and its colour is viridis of k_e scaled from its min to max over the run
