@@ -121,8 +121,8 @@ def visual_geometry(robot):
                                      package_dirs=dirs)
     except (ValueError, RuntimeError) as e:
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise RobotError(f"{robot.urdf_path}: cannot load the visual meshes ({msg}; "
-                         f"package:// searched in {', '.join(dirs)})") from e
+        raise RobotError(f"{robot.urdf_path}: a visual mesh cannot be found ({msg.rstrip('.')}; "
+                         f"package:// URIs searched in {', '.join(dirs)})") from e
     for g in geom.geometryObjects:
         path = g.meshPath
         if path and path not in ("BOX", "CYLINDER", "SPHERE", "CAPSULE", "CONE") \
@@ -621,12 +621,21 @@ def write_html(scene: Scene, path: str | Path) -> int:
         atomic_write(path, lambda p: Path(p).write_text(text, encoding="utf-8"), suffix=".html")
     except OSError as e:
         raise RunDirError(f"{path}: cannot write the HTML file ({e.strerror})") from e
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)  # a file to share: readable like any other new file
     return path.stat().st_size
 
 
 # ---------------------------------------------------------------------- live server
 _SERVER_CODE = """
-import functools, tornado.web
+import os, threading, time, tornado.web
+_parent = os.getppid()
+def _orphaned():  # stop when the fatimp process that started us is gone
+    while os.getppid() == _parent:
+        time.sleep(1.0)
+    os._exit(0)
+threading.Thread(target=_orphaned, daemon=True).start()
 _listen = tornado.web.Application.listen
 tornado.web.Application.listen = lambda self, port, address="127.0.0.1", **kw: \\
     _listen(self, port, address="127.0.0.1", **kw)
