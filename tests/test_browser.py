@@ -176,20 +176,21 @@ def test_exported_html_in_chromium(finger_run, tmp_path):
     async def script(call, evaluate):
         await wait_for(evaluate, "document.body.getAttribute('data-fatimp-ready') === '1'")
         n_actions = await evaluate("viewer.animator.actions.length")
-        t_a = await evaluate("viewer.animator.time")
+        w_a, t_a = time.monotonic(), await evaluate("viewer.animator.time")
         await asyncio.sleep(0.4)
-        t_b = await evaluate("viewer.animator.time")
+        w_b, t_b = time.monotonic(), await evaluate("viewer.animator.time")
         duration = await evaluate("viewer.animator.duration")
+        rate = ((t_b - t_a) % duration) / (w_b - w_a)  # simulated s per wall s (speed 1)
         # pause at t = 0.5 s (the finger in contact, the arrow and the trace showing)
         await evaluate("viewer.animator.pause(); viewer.animator.seek(0.5); "
                        "viewer.animator.display_progress(0.5); true")
         await asyncio.sleep(0.5)
         clock = await evaluate("document.getElementById('clock').textContent")
         img, png = await screenshot(call)
-        return n_actions, t_a, t_b, duration, clock, img, png
+        return n_actions, rate, duration, clock, img, png
 
     try:
-        n_actions, t_a, t_b, duration, clock, img, png = asyncio.run(
+        n_actions, rate, duration, clock, img, png = asyncio.run(
             chrome.session(html.resolve().as_uri(), script))
     finally:
         chrome.close()
@@ -197,7 +198,8 @@ def test_exported_html_in_chromium(finger_run, tmp_path):
     # the animation is loaded and playing in (virtual) real time
     assert n_actions >= 3 + 2 + 60  # robot visuals, surface, trace chunks (+ arrow parts)
     assert duration == pytest.approx(1.0, abs=1e-9)
-    assert t_a != t_b
+    print(f"playback rate {rate:.3f} simulated s per s")
+    assert 0.7 < rate < 1.3  # real time (the evaluations' latency blurs it a little)
     assert clock == "0.500"
     # offline: the page fetched nothing but itself (and its own data: / blob: URLs)
     remote = [u for u in chrome.requests if not u.startswith(("file:", "data:", "blob:"))]
@@ -236,25 +238,28 @@ def test_blank_page_fails_the_checks(tmp_path):
 
 
 def test_live_replay_in_chromium(finger_run):
-    scene = replay_run(finger_run, hold=False, echo=lambda *a: None)
+    scene = replay_run(finger_run, speed=0.5, hold=False, echo=lambda *a: None)
     srv = scene.server
     chrome = Chromium()
 
     async def script(call, evaluate):
         await wait_for(evaluate, "typeof viewer !== 'undefined' && "
                                  "viewer.animator.actions.length > 0")
-        t_a = await evaluate("viewer.animator.time")
-        await asyncio.sleep(0.3)
-        t_b = await evaluate("viewer.animator.time")
+        w_a, t_a = time.monotonic(), await evaluate("viewer.animator.time")
+        await asyncio.sleep(0.4)
+        w_b, t_b = time.monotonic(), await evaluate("viewer.animator.time")
+        duration = await evaluate("viewer.animator.duration")
         n = await evaluate("viewer.animator.actions.length")
         img, _ = await screenshot(call)
-        return t_a, t_b, n, img
+        return ((t_b - t_a) % duration) / (w_b - w_a), duration, n, img
 
     try:
-        t_a, t_b, n, img = asyncio.run(chrome.session(srv.web_url, script))
+        rate, duration, n, img = asyncio.run(chrome.session(srv.web_url, script))
     finally:
         chrome.close()
         srv.close()
     assert not chrome.errors, chrome.errors
-    assert n >= 65 and t_a != t_b  # the animation reached the browser and plays
+    assert n >= 65  # the animation reached the browser ...
+    assert duration == pytest.approx(2.0, abs=1e-9)  # 1 s of run at speed 0.5
+    assert 0.7 < rate < 1.3  # ... and plays in real time (playback seconds per second)
     assert skin_fraction(img) > SKIN_MIN
