@@ -192,6 +192,88 @@ def _decimate(n: int, most: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, most).round().astype(int))
 
 
+def collada_mesh(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """A Collada file as one triangle mesh in its file's frame (node transforms applied).
+
+    Meshcat 0.3.2's in-browser Collada loader puts parts of some meshes off their
+    links (the UR5's joint caps and wrist, seen in Chromium against the collision STLs),
+    so the replay reads Collada files with trimesh and sends plain triangle meshes.
+    Returns vertices (V, 3) [file units], faces (F, 3) and vertex colours (V, 3) in
+    [0, 1] (the materials' diffuse colours), or None when trimesh cannot read the file.
+    """
+    import warnings
+
+    try:
+        import trimesh
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            scene = trimesh.load(path, force="scene")
+    except Exception:  # noqa: BLE001 - any reader failure falls back to meshcat's loader
+        return None
+    verts, faces, cols, n = [], [], [], 0
+    for node in scene.graph.nodes_geometry:
+        T, name = scene.graph[node]
+        mesh = scene.geometry[name]
+        if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+            continue
+        v = np.asarray(mesh.vertices, dtype=float) @ T[:3, :3].T + T[:3, 3]
+        c = _vertex_colors(mesh.visual, len(v))
+        verts.append(v)
+        faces.append(np.asarray(mesh.faces, dtype=np.int64) + n)
+        cols.append(c)
+        n += len(v)
+    if not verts:
+        return None
+    return np.vstack(verts), np.vstack(faces), np.vstack(cols)
+
+
+def _vertex_colors(visual, n: int) -> np.ndarray:
+    """Colours (n, 3) in [0, 1]: per vertex if the file has them, else the material's."""
+    col = None
+    try:
+        if getattr(visual, "kind", None) == "vertex":
+            col = visual.vertex_colors
+        else:
+            mat = getattr(visual, "material", None)
+            col = getattr(mat, "main_color", None) if mat is not None else None
+            if col is None:
+                col = visual.to_color().vertex_colors
+    except Exception:  # noqa: BLE001 - a visual trimesh cannot convert: light grey
+        col = None
+    if col is None:
+        return np.full((n, 3), 0.8)
+    c = np.asarray(col, dtype=float)[..., :3] / 255.0
+    if c.ndim == 1:
+        c = np.tile(c, (n, 1))
+    return c if c.shape == (n, 3) else np.full((n, 3), 0.8)
+
+
+def _replace_collada(vis, rec: RecordingWindow, viz, vmodel, mg, pin) -> None:
+    """Swap Pinocchio's Collada set_object commands for trimesh-read triangle meshes."""
+    for g in vmodel.geometryObjects:
+        if not g.meshPath.lower().endswith(".dae"):
+            continue
+        got = collada_mesh(g.meshPath)
+        if got is None:
+            continue
+        v, f, c = got
+        path = "/meshcat/" + viz.getViewerNodeName(g, pin.GeometryType.VISUAL)
+        at = [i for i, cmd in enumerate(rec.commands)
+              if cmd["type"] == "set_object" and cmd["path"] == path]
+        if not at:
+            continue
+        if g.overrideMaterial:  # the URDF's <material> colour wins, as in Pinocchio
+            geom = mg.TriangularMeshGeometry(v, f)
+            mat = mg.MeshPhongMaterial(color=_mat_color(g.meshColor))
+        else:
+            geom = mg.TriangularMeshGeometry(v, f, color=c)
+            mat = mg.MeshPhongMaterial(color=0xFFFFFF, vertexColors=True)
+        n0 = len(rec.commands)
+        vis[path].set_object(geom, mat)
+        rec.commands[at[0]] = rec.commands.pop(n0)
+
+
 # ---------------------------------------------------------------------- the scene
 @dataclass
 class Scene:
@@ -253,6 +335,7 @@ def build_scene(data: ReplayData, speed: float = 1.0, fps: float = 60.0) -> Scen
         warnings.simplefilter("ignore")
         viz.initViewer(viewer=vis)
         viz.loadViewerModel(rootNodeName=ROBOT_NODE)
+    _replace_collada(vis, rec, viz, vmodel, mg, pin)
     pdata = model.createData()
     gdata = vmodel.createData()
 

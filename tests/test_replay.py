@@ -204,13 +204,39 @@ def test_panda_run_replays_with_meshes(tmp_path, capsys):
     html = tmp_path / "panda.html"
     assert main(["replay", str(tmp_path / "run"), "--html", str(html)]) == 0
     cmds = decode_commands(html.read_text())
-    meshes = [c for c in cmds if c["type"] == "set_object"
-              and c["object"]["object"].get("format") == "dae"]
-    assert len(meshes) == 11  # panda_link0..7, hand, two fingers
+    meshes = [c for c in cmds if c["type"] == "set_object" and "/robot/visuals/" in c["path"]]
+    assert len(meshes) == 11  # panda_link0..7, hand, two fingers: Collada read by trimesh
+    for c in meshes:
+        geo = c["object"]["geometries"][0]
+        assert geo["type"] == "BufferGeometry" and "color" in geo["data"]["attributes"]
     anim = animation(cmds)
     assert len([p for p in anim if "/robot/visuals/" in p]) == 11
-    assert html.stat().st_size < 8_000_000  # measured 5.9 MB: the DAE meshes, gzipped
+    assert html.stat().st_size < 4_500_000  # measured 3.2 MB, mostly the meshes
     assert "MB" in capsys.readouterr().out
+
+
+def test_collada_node_transforms_are_applied():
+    """The UR5's shoulder.dae (3 parts) as the replay reads it matches its collision STL.
+
+    Meshcat 0.3.2's in-browser Collada loader shows the UR5's caps off their links, so
+    the replay reads Collada files with trimesh; this checks that reading (extent and
+    diffuse colours), not the browser.
+    """
+    import trimesh
+
+    from fatimp_nd.replay import collada_mesh
+    from fatimp_nd.robot import RobotModel
+
+    robot = RobotModel.from_name("ur5")
+    base = Path(robot.urdf_path).parents[1] / "meshes" / "ur5"
+    v, f, c = collada_mesh(str(base / "visual" / "shoulder.dae"))
+    stl = trimesh.load(str(base / "collision" / "shoulder.stl"))
+    np.testing.assert_allclose(v.min(axis=0), stl.bounds[0], atol=0.005)  # [m]
+    np.testing.assert_allclose(v.max(axis=0), stl.bounds[1], atol=0.005)
+    # colours are the file's diffuse colours: dark grey and the UR blue
+    blue = np.array([0.3136, 0.4344, 0.512])
+    assert np.any(np.all(np.abs(c - blue) < 0.01, axis=1))
+    assert f.max() < len(v)
 
 
 # ---------------------------------------------------------------------------- live
