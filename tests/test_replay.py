@@ -211,7 +211,7 @@ def test_panda_run_replays_with_meshes(tmp_path, capsys):
         assert geo["type"] == "BufferGeometry" and "color" in geo["data"]["attributes"]
     anim = animation(cmds)
     assert len([p for p in anim if "/robot/visuals/" in p]) == 11
-    assert html.stat().st_size < 4_500_000  # measured 3.2 MB, mostly the meshes
+    assert html.stat().st_size < 4_500_000  # measured 3.0 MB, mostly the meshes
     assert "MB" in capsys.readouterr().out
 
 
