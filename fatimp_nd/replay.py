@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import base64
 import gzip
-import json
 import math
 import os
 import struct
@@ -865,8 +864,3 @@ def register(sub) -> None:
                    help="keyframes per simulated second (default 60)")
     p.set_defaults(func=_cmd_replay)
 
-
-def scene_summary(scene: Scene) -> str:
-    """The scene's commands as JSON (without mesh payloads), for debugging."""
-    slim = [{k: v for k, v in c.items() if k != "object"} for c in scene.commands]
-    return json.dumps(slim)[:2000]
