@@ -126,7 +126,8 @@ def plot_path(traj: Trajectory, path: Path) -> Path | None:
                     lw=1.0, alpha=0.5)
         # the surface point under the tip over time
         ax.plot(xe, x[:, i_p], color="0.5", lw=1.0, ls="--", label="surface $x_e$ at the tip")
-    ax.plot(traj["xd"][:, i_f] if not fa else [], [], "k--")
+    if not fa:
+        ax.plot(traj["xd"][:, i_f], traj["xd"][:, i_p], "k--", lw=1.0, label="desired path")
     ax.plot(x[:, i_f], x[:, i_p], "C3", lw=1.5, label="tip path")
     ax.plot(x[0, i_f], x[0, i_p], "ko", ms=4, label="start")
     ax.set_xlabel(f"{axes[i_f]} [m]")

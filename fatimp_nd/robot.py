@@ -102,7 +102,9 @@ class RobotModel:
         loader = ROBOTS[name]
         base = Path(getModelPath(loader.path))
         urdf = base / loader.path / loader.urdf_subpath / loader.urdf_filename
-        robot = cls.from_urdf(urdf, gravity, package_dirs=(str(base), str(base.parent)))
+        # package://example-robot-data/robots/... resolves against share/
+        robot = cls.from_urdf(urdf, gravity, package_dirs=(str(base), str(base.parent),
+                                                           str(base.parent.parent)))
         robot.source = f"example-robot-data:{name}"
         return robot
 

@@ -3,11 +3,12 @@
 import math
 
 import pytest
-from conftest import CONFIGS, load_raw
 
 from fatimp_nd import config
 from fatimp_nd.cli import main
 from fatimp_nd.exceptions import ConfigError, FatimpError
+
+from conftest import CONFIGS, load_raw
 
 
 def err(raw):

@@ -12,11 +12,12 @@ import tomllib
 
 import numpy as np
 import pytest
-from conftest import CONFIGS
 
 from fatimp_nd import config
 from fatimp_nd.results import compute_metrics
 from fatimp_nd.sim import simulate
+
+from conftest import CONFIGS
 
 
 def run(name, **fat):

@@ -6,11 +6,12 @@ import stat
 
 import numpy as np
 import pytest
-from conftest import CONFIGS
 
 from fatimp_nd import results
 from fatimp_nd.cli import main
 from fatimp_nd.results import Trajectory, atomic_write
+
+from conftest import CONFIGS
 
 
 @pytest.fixture(scope="module")
@@ -108,3 +109,21 @@ def test_missing_run_dir_is_user_error(tmp_path):
 
     with pytest.raises(RunDirError, match="no trajectory.npz"):
         Trajectory.load(tmp_path)
+
+
+def test_motion_only_run_plots(tmp_path, case1_raw):
+    """A task without force axes runs and plots (no force or estimates figure)."""
+    from fatimp_nd.runner import run_experiment
+
+    from conftest import load_raw
+
+    r = case1_raw
+    r["axes"]["x"] = {"control": "position",
+                      "desired_position": {"type": "linear", "slope": 0.01, "offset": 0.03}}
+    r["simulation"]["duration"] = 0.1
+    r.pop("metrics")
+    res = run_experiment(load_raw(r), tmp_path / "motion")
+    names = {p.name for p in res.files}
+    assert {"position.png", "path.png"} <= names
+    assert "force.png" not in names and "estimates.png" not in names
+    assert res.metrics["x"]["position_rms_error"] < 1e-4

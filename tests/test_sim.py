@@ -6,10 +6,11 @@ import tomllib
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import CONFIGS, load_raw
 
 from fatimp_nd.control import TaskController
 from fatimp_nd.sim import Simulator, simulate
+
+from conftest import CONFIGS, load_raw
 
 
 def short(raw, duration):
