@@ -171,6 +171,7 @@ class ControllerConfig:
     K3: Any = "auto"  # [N]
     delta_z: float = 1e-3  # [m/s]
     auto_margin: float = 1.5
+    auto_radius: float = 1.0  # [rad | m] half-width of the joint box sampled for "auto"
     xddot_r: str = "filtered"  # "filtered" | "zero"
     force_derivative_cutoff: float = 300.0  # [Hz]
     options: Mapping[str, Any] = field(default_factory=dict)  # kind-specific table
@@ -479,7 +480,8 @@ def _controller(t: Any, m: int) -> ControllerConfig:
 
     kinds = CONTROLLER_KINDS
     kind = as_str(t.get("kind", "fat"), join(p, "kind"), kinds)
-    allowed = ["kind", "mode", "K", "K1", "K2", "K3", "delta_z", "auto_margin", "xddot_r",
+    allowed = ["kind", "mode", "K", "K1", "K2", "K3", "delta_z", "auto_margin", "auto_radius",
+               "xddot_r",
                "force_derivative_cutoff", *kinds]
     check_keys(t, allowed, p)
     d = ControllerConfig()
@@ -498,6 +500,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
         delta_z=as_positive(t.get("delta_z", d.delta_z), join(p, "delta_z")),
         auto_margin=as_float(t.get("auto_margin", d.auto_margin), join(p, "auto_margin"),
                              min=1.0),
+        auto_radius=as_positive(t.get("auto_radius", d.auto_radius), join(p, "auto_radius")),
         xddot_r=as_str(t.get("xddot_r", d.xddot_r), join(p, "xddot_r"), ("filtered", "zero")),
         force_derivative_cutoff=as_positive(
             t.get("force_derivative_cutoff", d.force_derivative_cutoff),

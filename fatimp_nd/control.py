@@ -134,7 +134,10 @@ class TaskController:
     # ------------------------------------------------------------------ setup
     def _robust_gains(self, cc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         need = [k for k, v in (("K1", cc.K1), ("K2", cc.K2), ("K3", cc.K3)) if v == "auto"]
-        bounds = auto_bounds(self.robot, self.ts) if need else None
+        q0 = (np.asarray(self.exp.robot.q0, float) if self.exp.robot.q0 is not None
+              else self.robot.neutral())
+        bounds = auto_bounds(self.robot, self.ts, q_center=q0, radius=cc.auto_radius) \
+            if need else None
         out = []
         for i, (name, v) in enumerate((("K1", cc.K1), ("K2", cc.K2), ("K3", cc.K3))):
             if v == "auto":
@@ -302,19 +305,24 @@ class TaskController:
 
 
 def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
-                seed: int = 0, min_sigma: float = 0.05) -> tuple[float, float, float]:
-    """Bounds of eq. (29) sampled over the joint box: max |Lambda|, |C_x|/|xdot|, |p|.
+                seed: int = 0, min_sigma: float = 0.05, q_center: np.ndarray | None = None,
+                radius: float = math.inf) -> tuple[float, float, float]:
+    """Bounds of eq. (29) over the run's workspace: max |Lambda|, |C_x|/|xdot|, |p|.
 
-    Samples q uniformly within the URDF joint limits (continuous joints in
-    [-pi, pi]), skips configurations whose task Jacobian has a smallest
-    singular value below ``min_sigma`` times its largest (near singular), and
-    returns spectral-norm maxima: [kg], [kg/m], [N].
+    Samples q uniformly in the box q_center +- radius [rad or m] intersected with the
+    URDF joint limits (continuous joints in [-pi, pi]; no center: the whole box), skips
+    configurations whose task Jacobian has a smallest singular value below
+    ``min_sigma`` times its largest (near singular), and returns spectral-norm maxima:
+    [kg], [kg/m], [N]. |C_x| is sampled as |C_x(q, xdot) xdot| at unit task velocity.
     """
     model = robot.model
     data = model.createData()
     rng = np.random.default_rng(seed)
     lo = np.where(np.isfinite(model.lowerPositionLimit), model.lowerPositionLimit, -np.pi)
     hi = np.where(np.isfinite(model.upperPositionLimit), model.upperPositionLimit, np.pi)
+    if q_center is not None and math.isfinite(radius) and model.nq == model.nv:
+        lo = np.maximum(lo, q_center - radius)
+        hi = np.minimum(hi, q_center + radius)
     kM = kC = kG = 0.0
     for _ in range(n_samples):
         q = lo + (hi - lo) * rng.random(model.nq)
