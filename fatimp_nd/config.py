@@ -59,8 +59,12 @@ class RobotConfig:
     urdf: Path | None = None
     name: str | None = None
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
-    q0: tuple[float, ...] | None = None
+    q0: tuple[float, ...] | str | None = None  # [rad | m], or an SRDF group_state name
     v0: tuple[float, ...] | None = None
+    srdf: Path | None = None  # reference postures (example-robot-data robots have one)
+    lock_joints: tuple[str, ...] = ()  # joints fixed at their neutral value (reduced model)
+    check_meshes: bool = True  # a missing mesh file is an error at load
+    effort_limit: tuple[float, ...] | None = None  # [N m | N] per joint; None: the URDF's
 
 
 @dataclass(frozen=True)
@@ -174,6 +178,33 @@ class ControllerConfig:
     xddot_r: str = "filtered"  # "filtered" | "zero"
     force_derivative_cutoff: float = 300.0  # [Hz]
     options: Mapping[str, Any] = field(default_factory=dict)  # kind-specific table
+    posture: PostureConfig = field(default_factory=lambda: PostureConfig())
+    singularity: SingularityConfig = field(default_factory=lambda: SingularityConfig())
+
+
+@dataclass(frozen=True)
+class PostureConfig:
+    """Null-space posture torque tau_0 = kp (q_p - q) - kd v + nle, projected by N^T.
+
+    kp [N m/rad] and kd [N m s/rad]: one value or one per joint (nv); q: the posture
+    (nq values) or None for the start configuration q0. Used only when nv > m.
+    """
+
+    kp: tuple[float, ...] | float = 10.0
+    kd: tuple[float, ...] | float = 2.0
+    q: tuple[float, ...] | str | None = None
+
+
+@dataclass(frozen=True)
+class SingularityConfig:
+    """Damped inverse of Lambda^-1 = J M^-1 J^T near singularities.
+
+    When cond(Lambda^-1) > cond_max, Lambda = U diag(s / (s^2 + rho^2)) U^T with
+    rho^2 = damping * s_max^2 (relative damping [-]); every such step is counted.
+    """
+
+    cond_max: float = 1e6
+    damping: float = 1e-4
 
 
 @dataclass(frozen=True)
@@ -296,7 +327,8 @@ def _simulation(t: Any) -> SimulationConfig:
 def _robot(t: Any, base: Path) -> RobotConfig:
     p = "robot"
     t = as_table(t, p)
-    check_keys(t, ("urdf", "name", "gravity", "q0", "v0"), p)
+    check_keys(t, ("urdf", "name", "gravity", "q0", "v0", "srdf", "lock_joints",
+                   "check_meshes", "effort_limit"), p)
     if ("urdf" in t) == ("name" in t):
         raise ConfigError(p, "give exactly one of 'urdf' (a path) or 'name' "
                              "(an example-robot-data robot)")
@@ -312,9 +344,29 @@ def _robot(t: Any, base: Path) -> RobotConfig:
             raise ConfigError(join(p, "urdf"), f"file not found: {urdf}{listing}")
     name = as_str(t["name"], join(p, "name")) if "name" in t else None
     gravity = as_float_list(t.get("gravity", (0.0, 0.0, -9.81)), join(p, "gravity"), 3)
-    q0 = as_float_list(t["q0"], join(p, "q0")) if "q0" in t else None
+    q0: Any = None
+    if "q0" in t:
+        q0 = (as_str(t["q0"], join(p, "q0")) if isinstance(t["q0"], str)
+              else as_float_list(t["q0"], join(p, "q0")))
     v0 = as_float_list(t["v0"], join(p, "v0")) if "v0" in t else None
-    return RobotConfig(urdf, name, gravity, q0, v0)  # type: ignore[arg-type]
+    srdf = None
+    if "srdf" in t:
+        rel = as_str(t["srdf"], join(p, "srdf"))
+        srdf = (base / rel).resolve() if not Path(rel).is_absolute() else Path(rel)
+        if not srdf.is_file():
+            raise ConfigError(join(p, "srdf"), f"file not found: {srdf}")
+    lock = t.get("lock_joints", [])
+    if not isinstance(lock, list):
+        raise ConfigError(join(p, "lock_joints"), f"expected an array of joint names, got {lock!r}")
+    lock = tuple(as_str(x, join(join(p, "lock_joints"), i)) for i, x in enumerate(lock))
+    check_meshes = as_bool(t.get("check_meshes", True), join(p, "check_meshes"))
+    effort = None
+    if "effort_limit" in t:
+        effort = as_float_list(t["effort_limit"], join(p, "effort_limit"))
+        for i, x in enumerate(effort):
+            as_positive(x, join(join(p, "effort_limit"), i))
+    return RobotConfig(urdf, name, gravity, q0, v0, srdf, lock, check_meshes,  # type: ignore
+                       effort)
 
 
 def _free_space(t: Any, p: str, default: FreeSpaceGains) -> FreeSpaceGains:
@@ -480,7 +532,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
     kinds = CONTROLLER_KINDS
     kind = as_str(t.get("kind", "fat"), join(p, "kind"), kinds)
     allowed = ["kind", "mode", "K", "K1", "K2", "K3", "delta_z", "auto_margin", "xddot_r",
-               "force_derivative_cutoff", *kinds]
+               "force_derivative_cutoff", "posture", "singularity", *kinds]
     check_keys(t, allowed, p)
     d = ControllerConfig()
     for k in kinds:
@@ -503,6 +555,40 @@ def _controller(t: Any, m: int) -> ControllerConfig:
             t.get("force_derivative_cutoff", d.force_derivative_cutoff),
             join(p, "force_derivative_cutoff")),
         options=dict(options),
+        posture=_posture(t.get("posture", {}), join(p, "posture")),
+        singularity=_singularity(t.get("singularity", {}), join(p, "singularity")),
+    )
+
+
+def _per_joint(v: Any, p: str) -> tuple[float, ...] | float:
+    if isinstance(v, list):
+        vals = as_float_list(v, p)
+        for i, x in enumerate(vals):
+            as_nonneg(x, join(p, i))
+        return vals
+    return as_nonneg(v, p)
+
+
+def _posture(t: Any, p: str) -> PostureConfig:
+    t = as_table(t, p)
+    check_keys(t, ("kp", "kd", "q"), p)
+    d = PostureConfig()
+    q: Any = None
+    if "q" in t:
+        q = (as_str(t["q"], join(p, "q")) if isinstance(t["q"], str)
+             else as_float_list(t["q"], join(p, "q")))
+    return PostureConfig(_per_joint(t.get("kp", d.kp), join(p, "kp")),
+                         _per_joint(t.get("kd", d.kd), join(p, "kd")), q)
+
+
+def _singularity(t: Any, p: str) -> SingularityConfig:
+    t = as_table(t, p)
+    check_keys(t, ("cond_max", "damping"), p)
+    d = SingularityConfig()
+    return SingularityConfig(
+        cond_max=as_float(t.get("cond_max", d.cond_max), join(p, "cond_max"), min=1.0,
+                          min_open=True),
+        damping=as_positive(t.get("damping", d.damping), join(p, "damping")),
     )
 
 

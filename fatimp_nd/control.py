@@ -124,9 +124,49 @@ class TaskController:
         self._vf = np.zeros(n)
         self._ff = np.zeros(n)
         self.saturations = 0
+        # Lambda, singularity guard and null-space posture (nv > m)
+        self._need_lambda = self.mode == "model_based" or nv > m
+        sc = cc.singularity
+        self.cond_max = sc.cond_max
+        self.sing_damping = sc.damping
+        self._det_ratio = m**m / sc.cond_max
+        self._tiny = 1e-300
+        self._UL = np.zeros((m, m))
+        self.damped_steps = 0
+        self.max_condition = 1.0
+        pc = cc.posture
+        self.kp_post = _vec(pc.kp, nv)
+        self.kd_post = _vec(pc.kd, nv)
+        for nm, g in (("kp", self.kp_post), ("kd", self.kd_post)):
+            if g.size != nv:
+                raise ConfigError(f"controller.posture.{nm}", f"has {g.size} values; the "
+                                  f"robot has nv = {nv} joints")
+        self.posture_on = nv > m and bool(self.kp_post.any() or self.kd_post.any())
+        self._q_post_cfg = self._posture_target(pc.q)
+        self._q_post = None
+        self.tau0 = np.zeros(nv)
+        self._nvtmp = np.zeros(nv)
+        self._q = np.zeros(robot.nq)
+        self._v = np.zeros(nv)
         self.reset()
 
     # ------------------------------------------------------------------ setup
+    def _posture_target(self, q) -> np.ndarray | None:
+        """The configured posture (nq,), or None for the configuration at the first step."""
+        if q is None:
+            return None
+        if isinstance(q, str):
+            postures = self.robot.reference_postures()
+            if q not in postures:
+                raise ConfigError("controller.posture.q", f"unknown reference posture '{q}'; "
+                                  f"defined: {', '.join(postures) or 'none (no SRDF)'}")
+            return postures[q]
+        qa = np.asarray(q, dtype=float)
+        if qa.size != self.robot.nq:
+            raise ConfigError("controller.posture.q", f"has {qa.size} values; the robot has "
+                              f"nq = {self.robot.nq}")
+        return qa
+
     def _robust_gains(self, cc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         need = [k for k, v in (("K1", cc.K1), ("K2", cc.K2), ("K3", cc.K3)) if v == "auto"]
         bounds = auto_bounds(self.robot, self.ts) if need else None
@@ -151,6 +191,9 @@ class TaskController:
         self.fdot[:] = 0.0
         self.saturations = 0
         self._first = True
+        self.damped_steps = 0
+        self.max_condition = 1.0
+        self._q_post = None if self._q_post_cfg is None else self._q_post_cfg.copy()
 
     # ------------------------------------------------------------------ step
     def step(self, t: float, q: np.ndarray, v: np.ndarray, f_meas: np.ndarray) -> np.ndarray:
@@ -161,6 +204,8 @@ class TaskController:
         """
         ts, dt = self.ts, self.dt
         data = ts.update(q, v)
+        self._q[:] = q
+        self._v[:] = v
         x, xdot = ts.x, ts.xdot
         # desired positions (free-space targets) -------------------------------------
         xd, xd_d, xd_dd = self.xd, self.xd_d, self.xd_dd
@@ -235,12 +280,12 @@ class TaskController:
     def _inner(self, data: pin.Data, f_meas: np.ndarray) -> np.ndarray:
         ts, F, w = self.ts, self.F, self._w
         J = ts.J
-        if self.mode == "model_based" or self.nv > self.m:
+        if self._need_lambda:
             pin.cholesky.decompose(self.robot.model, data)  # uses data.M from computeAllTerms
-            Minv = pin.cholesky.computeMinv(self.robot.model, data)
+            Minv = pin.cholesky.computeMinv(self.robot.model, data)  # (nv, nv)
             np.matmul(J, Minv, out=self.JMinv)
             np.matmul(self.JMinv, J.T, out=self.Linv)
-            inv_small(self.Linv, self.Lam)
+            self._lambda()
         if self.mode == "model_based":
             np.matmul(self.JMinv, data.nle, out=self.h)
             np.subtract(self.xddot_r, ts.Jdv, out=w)
@@ -261,8 +306,65 @@ class TaskController:
         np.multiply(self.K, self.Z, out=w)
         F -= w
         F += f_meas
-        np.matmul(J.T, F, out=self.tau)
+        if self.posture_on:
+            # tau = J^T F + N^T tau_0,  N^T = I - J^T Lambda J M^-1  (dynamically consistent)
+            t0 = self.tau0
+            if self._q_post is None:
+                self._q_post = self._q.copy()
+            if self.robot.euclidean:
+                np.subtract(self._q_post, self._q, out=t0)
+            else:
+                t0[:] = pin.difference(self.robot.model, self._q, self._q_post)
+            t0 *= self.kp_post
+            np.multiply(self.kd_post, self._v, out=self._nvtmp)
+            t0 -= self._nvtmp
+            t0 += data.nle
+            np.matmul(self.JMinv, t0, out=w)
+            np.matmul(self.Lam, w, out=self.h)
+            F -= self.h
+            np.matmul(J.T, F, out=self.tau)
+            self.tau += t0
+        else:
+            np.matmul(J.T, F, out=self.tau)
         return self.tau
+
+    def _lambda(self) -> None:
+        """Lam = (J M^-1 J^T)^-1, damped when cond > cond_max (counted, never NaN)."""
+        Linv, Lam, m = self.Linv, self.Lam, self.m
+        if m <= 3:
+            # det / (tr/m)^m <= m^m / cond: a cheap test that never misses cond > cond_max
+            if m == 1:
+                a = Linv[0, 0]
+                if a > self._tiny:
+                    Lam[0, 0] = 1.0 / a
+                    return
+            else:
+                tr = float(np.trace(Linv))
+                det = _det_small(Linv)
+                if tr > 0.0 and det > self._det_ratio * (tr / m) ** m:
+                    inv_small(Linv, Lam)
+                    return
+        s, U = np.linalg.eigh(Linv)  # ascending eigenvalues (m,), vectors (m, m)
+        smax = s[-1] if s[-1] > 0.0 else 1.0
+        cond = smax / s[0] if s[0] > 0.0 else math.inf
+        if cond > self.max_condition:
+            self.max_condition = cond
+        if cond > self.cond_max:
+            self.damped_steps += 1
+            rho2 = self.sing_damping * smax * smax
+            inv_s = s / (s * s + rho2)
+        else:
+            inv_s = 1.0 / s
+        np.multiply(U, inv_s, out=self._UL)
+        np.matmul(self._UL, U.T, out=Lam)
+
+def _det_small(A: np.ndarray) -> float:
+    """Determinant of a 2x2 or 3x3 matrix (closed form)."""
+    if A.shape[0] == 2:
+        return float(A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0])
+    return float(A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+                 - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+                 + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
 
 
 def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,

@@ -280,6 +280,7 @@ def compute_metrics(traj: Trajectory, window_start: float = 0.5,
     out["peak_joint_torque"] = _maxabs(a["tau"])
     out["torque_saturations"] = int(traj.meta.get("saturations", 0))
     out["saturated_steps"] = int(traj.meta.get("saturated_steps", 0))
+    out["damped_steps"] = int(traj.meta.get("damped_steps", 0))  # singularity guard active
     out["failure"] = traj.failure
     out["duration"] = float(t[-1]) if t.size else 0.0
     return out

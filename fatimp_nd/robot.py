@@ -52,11 +52,14 @@ class RobotModel:
         source: str,
         urdf_path: Path | None = None,
         package_dirs: tuple[str, ...] = (),
+        srdf_path: Path | None = None,
     ):
         self.model = model
         self.source = source
         self.urdf_path = urdf_path
         self.package_dirs = package_dirs
+        self.srdf_path = srdf_path
+        self.locked: tuple[str, ...] = ()
         self.nq = model.nq
         self.nv = model.nv
         self._check_joints()
@@ -68,22 +71,37 @@ class RobotModel:
         path: str | Path,
         gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
         package_dirs: tuple[str, ...] = (),
+        check_meshes: bool = True,
     ) -> RobotModel:
-        """Load a URDF file; gravity [m/s^2] in the world frame."""
+        """Load a URDF file; gravity [m/s^2] in the world frame.
+
+        ``package://`` mesh URIs resolve against ``package_dirs`` (default: the
+        URDF's directory, its parent and grandparent, and ``$ROS_PACKAGE_PATH``);
+        with ``check_meshes`` a mesh file that does not exist is a
+        :class:`RobotError` naming the URDF, the link and the mesh.
+        """
         path = Path(path)
         if not path.is_file():
             raise RobotError(f"{path}: URDF file not found")
         try:
-            ET.parse(path)
+            tree = ET.parse(path)
         except ET.ParseError as e:
             raise RobotError(f"{path}: not valid XML ({e})") from e
+        if tree.getroot().tag != "robot":
+            raise RobotError(f"{path}: not a URDF (root element <{tree.getroot().tag}>, "
+                             "expected <robot>)")
+        dirs = tuple(package_dirs) or default_package_dirs(path)
+        if check_meshes:
+            for link, uri in mesh_uris(tree):
+                if resolve_mesh(uri, path, dirs) is None:
+                    raise RobotError(f"{path}: link '{link}': mesh '{uri}' not found "
+                                     f"(package:// searched in {', '.join(dirs)})")
         try:
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as e:
             msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
             raise RobotError(f"{path}: Pinocchio cannot build a model ({msg})") from e
         model.gravity.linear = np.asarray(gravity, dtype=float)
-        dirs = tuple(package_dirs) or (str(path.parent), str(path.parent.parent))
         return cls(model, str(path), urdf_path=path, package_dirs=dirs)
 
     @classmethod
@@ -102,12 +120,62 @@ class RobotModel:
         loader = ROBOTS[name]
         base = Path(getModelPath(loader.path))
         urdf = base / loader.path / loader.urdf_subpath / loader.urdf_filename
-        robot = cls.from_urdf(urdf, gravity, package_dirs=(str(base), str(base.parent)))
+        dirs = tuple(str(d.resolve()) for d in (base, base.parent, base.parent.parent))
+        robot = cls.from_urdf(urdf, gravity, package_dirs=dirs)
         robot.source = f"example-robot-data:{name}"
+        srdf_name = getattr(loader, "srdf_filename", "") or ""
+        if srdf_name:
+            srdf = base / loader.path / getattr(loader, "srdf_subpath", "srdf") / srdf_name
+            robot.srdf_path = srdf if srdf.is_file() else None
         return robot
+
+    @classmethod
+    def load(cls, urdf: str | Path | None = None, name: str | None = None,
+             gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
+             srdf: str | Path | None = None, lock_joints: tuple[str, ...] = (),
+             check_meshes: bool = True) -> RobotModel:
+        """A URDF by path or an example-robot-data robot by name, with joints locked."""
+        if (urdf is None) == (name is None):
+            raise RobotError("give exactly one of a URDF path or an example-robot-data name")
+        robot = (cls.from_urdf(urdf, gravity, check_meshes=check_meshes) if urdf is not None
+                 else cls.from_name(name, gravity))
+        if srdf is not None:
+            robot.srdf_path = Path(srdf)
+        if lock_joints:
+            robot = robot.locked_joints(tuple(lock_joints))
+        return robot
+
+    @classmethod
+    def resolve(cls, urdf_or_name: str, gravity=(0.0, 0.0, -9.81)) -> RobotModel:
+        """A path if it names an existing file (or ends in .urdf), else a robot name."""
+        if urdf_or_name.endswith(".urdf") or Path(urdf_or_name).is_file():
+            return cls.from_urdf(urdf_or_name, gravity)
+        return cls.from_name(urdf_or_name, gravity)
+
+    def locked_joints(self, names: tuple[str, ...], q_ref: np.ndarray | None = None
+                      ) -> RobotModel:
+        """A reduced model with the named joints fixed at ``q_ref`` (default: neutral).
+
+        E.g. the Panda's two finger joints, which a wiping task does not use.
+        """
+        m = self.model
+        ids = []
+        for n in names:
+            if not m.existJointName(n):
+                raise FrameError(n, [m.names[i] for i in range(1, m.njoints)], what="joint")
+            ids.append(m.getJointId(n))
+        q_ref = self.neutral() if q_ref is None else q_ref
+        reduced = pin.buildReducedModel(m, ids, q_ref)
+        reduced.gravity = m.gravity
+        out = RobotModel(reduced, self.source, self.urdf_path, self.package_dirs,
+                         self.srdf_path)
+        out.locked = tuple(names)
+        return out
 
     # ------------------------------------------------------------------ checks
     def _check_joints(self) -> None:
+        if self.nv == 0:
+            raise RobotError(f"{self.source}: the model has no movable joints")
         for j in list(self.model.joints)[1:]:
             kind = j.shortname()
             if kind not in SUPPORTED_JOINTS:
@@ -158,6 +226,39 @@ class RobotModel:
         """The neutral configuration, shape (nq,)."""
         return pin.neutral(self.model)
 
+    def reference_postures(self) -> dict[str, np.ndarray]:
+        """Named configurations (nq,) from the SRDF's ``group_state`` entries (may be empty).
+
+        Joints a group state does not list keep their neutral value.
+        """
+        if self.srdf_path is None or not Path(self.srdf_path).is_file():
+            return {}
+        try:
+            root = ET.parse(self.srdf_path).getroot()
+        except ET.ParseError as e:
+            raise RobotError(f"{self.srdf_path}: not valid XML ({e})") from e
+        out = {}
+        m = self.model
+        for gs in root.iter("group_state"):
+            q = self.neutral()
+            for j in gs.iter("joint"):
+                name, val = j.get("name"), j.get("value")
+                if name is None or val is None or not m.existJointName(name):
+                    continue  # a locked or unknown joint
+                jm = m.joints[m.getJointId(name)]
+                if jm.nq == 1:
+                    q[jm.idx_q] = float(val.split()[0])
+                elif jm.nq == 2:  # continuous: (cos, sin)
+                    a = float(val.split()[0])
+                    q[jm.idx_q], q[jm.idx_q + 1] = np.cos(a), np.sin(a)
+            out[gs.get("name", "")] = q
+        return out
+
+    def effort_limits(self) -> np.ndarray:
+        """Joint torque limits (nv,) [N m or N] from the URDF; inf where none (<= 0) given."""
+        e = np.asarray(self.model.effortLimit, dtype=float)
+        return np.where(e > 0, e, np.inf)
+
     # ------------------------------------------------------------------ dynamics
     def dynamics(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return M(q) (nv, nv), C(q, v) (nv, nv) and G(q) (nv,) from Pinocchio.
@@ -171,6 +272,72 @@ class RobotModel:
         G = pin.computeGeneralizedGravity(self.model, data, q).copy()
         return M, C, G
 
+    def ee_candidates(self) -> list[str]:
+        """Frames that are sensible end effectors: on a leaf link, or named like a tool.
+
+        A frame qualifies if it belongs to a joint with no child joints (the tip of a
+        chain) or its name contains ``tcp``, ``tool``, ``ee``, ``tip`` or ``hand``.
+        """
+        m = self.model
+        has_child = set()
+        for i in range(1, m.njoints):
+            has_child.add(m.parents[i])
+        leaf_joints = {i for i in range(1, m.njoints) if i not in has_child}
+        keys = ("tcp", "tool", "ee", "tip", "hand", "effector", "flange")
+        out = []
+        for f in m.frames:
+            if f.type not in (pin.FrameType.BODY, pin.FrameType.OP_FRAME):
+                continue
+            if f.name == "universe":
+                continue
+            if f.parentJoint in leaf_joints or any(k in f.name.lower() for k in keys):
+                if f.name not in out:
+                    out.append(f.name)
+        return out
+
     def total_mass(self) -> float:
         """Sum of link masses [kg]."""
         return float(sum(inert.mass for inert in self.model.inertias))
+
+
+# ---------------------------------------------------------------------- meshes
+def default_package_dirs(urdf: Path) -> tuple[str, ...]:
+    """Where ``package://`` URIs of a URDF are looked up, in order."""
+    import os
+
+    dirs = [urdf.parent, urdf.parent.parent, urdf.parent.parent.parent]
+    dirs += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+    return tuple(str(d.resolve()) for d in dirs)
+
+
+def mesh_uris(tree: ET.ElementTree) -> list[tuple[str, str]]:
+    """(link name, filename) of every <mesh> in a parsed URDF."""
+    out = []
+    for link in tree.getroot().iter("link"):
+        for mesh in link.iter("mesh"):
+            fn = mesh.get("filename")
+            if fn:
+                out.append((link.get("name", "?"), fn))
+    return out
+
+
+def resolve_mesh(uri: str, urdf: Path, package_dirs: tuple[str, ...]) -> Path | None:
+    """The file a mesh URI names, or None if it does not exist.
+
+    ``package://pkg/rest`` is tried as ``<dir>/pkg/rest`` and ``<dir>/rest`` for each
+    package directory; ``file://`` and plain paths are relative to the URDF's directory.
+    """
+    if uri.startswith("package://"):
+        rest = uri[len("package://"):]
+        tail = rest.split("/", 1)[1] if "/" in rest else rest
+        for d in package_dirs:
+            for cand in (Path(d) / rest, Path(d) / tail):
+                if cand.is_file():
+                    return cand
+        return None
+    if uri.startswith("file://"):
+        uri = uri[len("file://"):]
+    p = Path(uri)
+    if not p.is_absolute():
+        p = urdf.parent / p
+    return p if p.is_file() else None

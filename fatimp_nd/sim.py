@@ -23,7 +23,7 @@ import pinocchio as pin
 
 from .config import Experiment, SensorConfig
 from .environment import Environment, Surface
-from .exceptions import ConfigError, SimulationError
+from .exceptions import ConfigError, FrameError, SimulationError
 from .results import Trajectory
 from .robot import RobotModel
 from .task_space import TaskSpace, rpy_matrix
@@ -70,9 +70,13 @@ class Plant:
 def build_robot(exp: Experiment) -> RobotModel:
     """Load the experiment's robot (URDF path or example-robot-data name)."""
     r = exp.robot
-    if r.urdf is not None:
-        return RobotModel.from_urdf(r.urdf, r.gravity)
-    return RobotModel.from_name(r.name, r.gravity)
+    try:
+        return RobotModel.load(r.urdf, r.name, r.gravity, srdf=r.srdf,
+                               lock_joints=r.lock_joints, check_meshes=r.check_meshes)
+    except FrameError as e:
+        if e.name in r.lock_joints:
+            raise ConfigError("robot.lock_joints", str(e)) from None
+        raise
 
 
 def build_environment(exp: Experiment) -> Environment:
@@ -87,13 +91,39 @@ def build_environment(exp: Experiment) -> Environment:
 def initial_state(exp: Experiment, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     """q0 (nq,), v0 (nv,) from the config, checked against the model's sizes."""
     r = exp.robot
-    q0 = np.array(r.q0, dtype=float) if r.q0 is not None else robot.neutral()
+    q0 = configuration(r.q0, robot, "robot.q0") if r.q0 is not None else robot.neutral()
     v0 = np.array(r.v0, dtype=float) if r.v0 is not None else np.zeros(robot.nv)
     if q0.size != robot.nq:
         raise ConfigError("robot.q0", f"has {q0.size} values; the robot has nq = {robot.nq}")
     if v0.size != robot.nv:
         raise ConfigError("robot.v0", f"has {v0.size} values; the robot has nv = {robot.nv}")
     return q0, v0
+
+
+def configuration(value, robot: RobotModel, path: str) -> np.ndarray:
+    """A configuration (nq,) from a list of numbers or an SRDF reference posture name."""
+    if isinstance(value, str):
+        postures = robot.reference_postures()
+        if value not in postures:
+            where = robot.srdf_path or "no SRDF (set robot.srdf)"
+            raise ConfigError(path, f"unknown reference posture '{value}'; {where} defines: "
+                              f"{', '.join(postures) or 'none'}")
+        return postures[value].copy()
+    q = np.array(value, dtype=float)
+    if q.size != robot.nq:
+        raise ConfigError(path, f"has {q.size} values; the robot has nq = {robot.nq}")
+    return q
+
+
+def effort_limits(exp: Experiment, robot: RobotModel) -> np.ndarray:
+    """Torque limits (nv,) [N m | N]: ``robot.effort_limit`` if given, else the URDF's."""
+    e = exp.robot.effort_limit
+    if e is None:
+        return robot.effort_limits()
+    if len(e) != robot.nv:
+        raise ConfigError("robot.effort_limit", f"has {len(e)} values; the robot has "
+                          f"nv = {robot.nv} joints")
+    return np.array(e, dtype=float)
 
 
 class Simulator:
@@ -120,12 +150,21 @@ class Simulator:
         self.sensor = ForceSensor(exp.sensor, self.ts.m, exp.simulation.control_dt)
         self.q0, self.v0 = initial_state(exp, self.robot)
         m = self.robot.model
-        self.effort = np.where(m.effortLimit > 0, m.effortLimit, np.inf)
+        self.effort = effort_limits(exp, self.robot)
         margin = exp.simulation.joint_limit_margin
-        self.q_lo = np.where(np.isfinite(m.lowerPositionLimit), m.lowerPositionLimit - margin,
-                             -np.inf)
-        self.q_hi = np.where(np.isfinite(m.upperPositionLimit), m.upperPositionLimit + margin,
-                             np.inf)
+        # bounded one-coordinate joints only (continuous joints have no limits)
+        rows, lo, hi, names, lims = [], [], [], [], []
+        for j, info in zip(list(m.joints)[1:], self.robot.joints(), strict=True):
+            if j.nq != 1 or not (np.isfinite(info.lower) and np.isfinite(info.upper)):
+                continue
+            rows.append(j.idx_q)
+            lo.append(info.lower - margin)
+            hi.append(info.upper + margin)
+            names.append(info.name)
+            lims.append((info.lower, info.upper))
+        self._lim_rows = np.array(rows, dtype=int)
+        self.q_lo, self.q_hi = np.array(lo), np.array(hi)
+        self._lim_names, self._lims = names, lims
 
     def run(self, progress=None) -> Trajectory:
         """Simulate ``exp.simulation.duration`` seconds; returns the logged trajectory.
@@ -185,18 +224,24 @@ class Simulator:
             if not (np.isfinite(v).all() and np.isfinite(q).all()):
                 failure = SimulationError(t + dt, f"state became non-finite (q = {q}, v = {v})")
                 break
-            if euclid and ((q < self.q_lo).any() or (q > self.q_hi).any()):
-                bad = int(np.argmax((q < self.q_lo) | (q > self.q_hi)))
-                j = self.robot.joints()[bad]
+            ql = q[self._lim_rows]
+            if (ql < self.q_lo).any() or (ql > self.q_hi).any():
+                bad = int(np.argmax((ql < self.q_lo) | (ql > self.q_hi)))
+                lo, hi = self._lims[bad]
                 failure = SimulationError(
-                    t + dt, f"joint '{j.name}' at q = {q[bad]:.4f} left its limits "
-                    f"[{j.lower:.4f}, {j.upper:.4f}] by more than "
-                    f"{exp.simulation.joint_limit_margin} (state q = {np.round(q, 4)})")
+                    t + dt, f"joint '{self._lim_names[bad]}' at q = {ql[bad]:.4f} left its "
+                    f"limits [{lo:.4f}, {hi:.4f}] by more than "
+                    f"{exp.simulation.joint_limit_margin} (state q = {np.round(q, 4)}, "
+                    f"v = {np.round(v, 4)})")
                 break
             if progress is not None and k % step_every == 0 and k:
                 progress(step_every)
         del nq, mdim
-        log.finish(k_log, failure, saturations=sat_count, saturated_steps=sat_steps)
+        counters = {"saturations": sat_count, "saturated_steps": sat_steps}
+        for name in ("damped_steps", "max_condition"):
+            if hasattr(ctrl, name):
+                counters[name] = getattr(ctrl, name)
+        log.finish(k_log, failure, **counters)
         return log
 
 

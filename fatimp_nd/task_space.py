@@ -4,7 +4,14 @@ Axes are any subset of ``x y z rx ry rz``. Translation coordinates are the
 frame origin in the task frame [m]. Rotation coordinates are the SO(3) log of
 the orientation relative to a reference orientation, expressed in the task
 frame [rad] (zero at the reference), so an orientation error is a log-map
-error, never an Euler-angle difference.
+error, never an Euler-angle difference:
+
+    r = log3(R R_ref^T)  (world),   rdot = Jl^-1(r) omega,
+    Jl^-1(r) = I - [r]/2 + c(theta) [r]^2,  c = 1/theta^2 - (1 + cos theta)/(2 theta sin theta)
+
+with omega the world angular velocity, so the rotation rows of J are
+``Jl^-1(r) J_omega`` and their Jdot v carries ``(d/dt Jl^-1) omega``: x, xdot, J
+and Jdot v are exact derivatives of one another everywhere (|theta| < pi).
 
 All quantities come from one ``pin.computeAllTerms`` call: M, nle, g, the joint
 Jacobians and, because that call runs the kinematics with zero joint
@@ -12,6 +19,8 @@ acceleration, the frame's classical acceleration, which is exactly Jdot v.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pinocchio as pin
@@ -82,6 +91,11 @@ class TaskSpace:
         self.Jdv = np.zeros(self.m)  # (m,) Jdot v
         self.position = np.zeros(3)  # frame origin in the world [m]
         self.rotation = np.eye(3)  # frame orientation in the world
+        self.r = np.zeros(3)  # log3(R R_ref^T), world [rad]
+        self._A = np.zeros((self.m, 6))  # (m, 6) S blockdiag(I, Jl^-1)
+        self._T = np.eye(6)
+        self._dJw = np.zeros(6)  # (6,) (d/dt Jl^-1) omega in the rotation rows
+        self._tmp = np.zeros(self.m)
 
     # ----------------------------------------------------------------- update
     def update(self, q: np.ndarray, v: np.ndarray) -> pin.Data:
@@ -111,18 +125,72 @@ class TaskSpace:
         self.position[:] = oMf.translation
         self.rotation[:] = oMf.rotation
         J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
-        np.matmul(self.S, J6, out=self.J)
         vel = pin.getFrameVelocity(model, data, fid, _LWA).vector  # (6,)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector  # (6,)
-        np.matmul(self.S, vel, out=self.xdot)
-        np.matmul(self.S, acc, out=self.Jdv)
-        if self.lin_rows.size:
-            self.x[self.lin_rows] = (self.R.T @ self.position)[self.idx[self.lin_rows]]
-        if self.has_rotation:
-            if self.R_ref is None:
-                self.R_ref = self.rotation.copy()
-            err = pin.log3(self.rotation @ self.R_ref.T)  # world frame, (3,)
-            self.x[self.rot_rows] = (self.R.T @ err)[self.idx[self.rot_rows] - 3]
+        if not self.has_rotation:
+            np.matmul(self.S, J6, out=self.J)
+            np.matmul(self.S, vel, out=self.xdot)
+            np.matmul(self.S, acc, out=self.Jdv)
+            self.x[:] = (self.R.T @ self.position)[self.idx]
+            return
+        if self.R_ref is None:
+            self.R_ref = self.rotation.copy()
+        r = self.r
+        r[:] = pin.log3(self.rotation @ self.R_ref.T)  # (3,) world
+        self._log_jacobian(r, vel[3:])
+        A = self._A
+        np.matmul(self.S, self._T, out=A)
+        np.matmul(A, J6, out=self.J)
+        np.matmul(A, vel, out=self.xdot)
+        np.matmul(A, acc, out=self.Jdv)
+        np.matmul(self.S, self._dJw, out=self._tmp)
+        self.Jdv += self._tmp
+        x6 = np.concatenate((self.position, r))
+        np.matmul(self.S, x6, out=self.x)
+
+    def _log_jacobian(self, r: np.ndarray, w: np.ndarray) -> None:
+        """Fill ``_T[3:, 3:] = Jl^-1(r)`` and ``_dJw[3:] = (d/dt Jl^-1(r)) w`` (scalar math)."""
+        r0, r1, r2 = float(r[0]), float(r[1]), float(r[2])
+        w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])
+        th2 = r0 * r0 + r1 * r1 + r2 * r2
+        if th2 < 1e-6:  # series: c = 1/12 + th^2/720, c'/th = 1/360
+            c = 1.0 / 12.0 + th2 / 720.0
+            dc_over_th = 1.0 / 360.0
+        else:
+            th = math.sqrt(th2)
+            h = 0.5 * th
+            cot = math.cos(h) / math.sin(h)
+            csc2 = 1.0 + cot * cot
+            c = 1.0 / th2 - cot / (2.0 * th)
+            dc = -2.0 / (th2 * th) + csc2 / (4.0 * th) + cot / (2.0 * th2)
+            dc_over_th = dc / th
+        T = self._T
+        # Jl^-1 = I - [r]/2 + c [r]^2,  [r]^2 = r r^T - th^2 I
+        T[3, 3] = 1.0 + c * (r0 * r0 - th2)
+        T[4, 4] = 1.0 + c * (r1 * r1 - th2)
+        T[5, 5] = 1.0 + c * (r2 * r2 - th2)
+        T[3, 4] = 0.5 * r2 + c * r0 * r1
+        T[4, 3] = -0.5 * r2 + c * r0 * r1
+        T[3, 5] = -0.5 * r1 + c * r0 * r2
+        T[5, 3] = 0.5 * r1 + c * r0 * r2
+        T[4, 5] = 0.5 * r0 + c * r1 * r2
+        T[5, 4] = -0.5 * r0 + c * r1 * r2
+        # rdot = Jl^-1 w
+        d0 = T[3, 3] * w0 + T[3, 4] * w1 + T[3, 5] * w2
+        d1 = T[4, 3] * w0 + T[4, 4] * w1 + T[4, 5] * w2
+        d2 = T[5, 3] * w0 + T[5, 4] * w1 + T[5, 5] * w2
+        # (d/dt Jl^-1) w = -rdot x w / 2 + c' thdot r x (r x w)
+        #                  + c (rdot x (r x w) + r x (rdot x w))
+        rw0, rw1, rw2 = r1 * w2 - r2 * w1, r2 * w0 - r0 * w2, r0 * w1 - r1 * w0  # r x w
+        dw0, dw1, dw2 = d1 * w2 - d2 * w1, d2 * w0 - d0 * w2, d0 * w1 - d1 * w0  # rdot x w
+        rrw0, rrw1, rrw2 = r1 * rw2 - r2 * rw1, r2 * rw0 - r0 * rw2, r0 * rw1 - r1 * rw0
+        drw0, drw1, drw2 = d1 * rw2 - d2 * rw1, d2 * rw0 - d0 * rw2, d0 * rw1 - d1 * rw0
+        rdw0, rdw1, rdw2 = r1 * dw2 - r2 * dw1, r2 * dw0 - r0 * dw2, r0 * dw1 - r1 * dw0
+        k = dc_over_th * (r0 * d0 + r1 * d1 + r2 * d2)  # c' thdot = (c'/th)(r . rdot)
+        dj = self._dJw
+        dj[3] = -0.5 * dw0 + k * rrw0 + c * (drw0 + rdw0)
+        dj[4] = -0.5 * dw1 + k * rrw1 + c * (drw1 + rdw1)
+        dj[5] = -0.5 * dw2 + k * rrw2 + c * (drw2 + rdw2)
 
     # ----------------------------------------------------------------- helpers
     def task_to_world_force(self, f: np.ndarray) -> np.ndarray:
