@@ -48,8 +48,9 @@ def summary(metrics: dict) -> str:
                 f"RMS {m['force_rms_error']:.4f} N, max {m['force_max_error']:.4f} N; "
                 f"contact losses {m['contact_losses']}; overshoot {m['overshoot']:.3f} N")
         elif "position_rms_error" in m:
-            lines.append(f"  {ax}: position error RMS {m['position_rms_error'] * 1e3:.4f} mm, "
-                         f"max {m['position_max_error'] * 1e3:.4f} mm")
+            u = "mrad" if ax.startswith("r") else "mm"
+            lines.append(f"  {ax}: position error RMS {m['position_rms_error'] * 1e3:.4f} {u}, "
+                         f"max {m['position_max_error'] * 1e3:.4f} {u}")
     lines.append(f"  peak joint torque {metrics['peak_joint_torque']:.3f} N m, "
                  f"saturations {metrics['torque_saturations']}")
     return "\n".join(lines)
@@ -72,6 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: functions ``register(subparsers)`` adding subcommands (inspect, compare, replay)
 _EXTENSIONS: list = []
+
+from . import inspect as _inspect  # noqa: E402  (``fatimp inspect``; light imports only)
+
+_EXTENSIONS.append(_inspect.register)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

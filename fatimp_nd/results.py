@@ -277,6 +277,15 @@ def compute_metrics(traj: Trajectory, window_start: float = 0.5,
             m["position_max_error"] = _maxabs(e[win])
             m["position_rms_error_all"] = _rms(e)
         out[ax] = m
+    # combined errors of the position-controlled axes: path (translation) and orientation
+    for key, rot in (("path", False), ("orientation", True)):
+        cols = [i for i, ax in enumerate(traj.axes)
+                if ax not in fi and ax.startswith("r") == rot]
+        if cols:
+            e = a["x"][:, cols] - a["xd"][:, cols]
+            n = np.sqrt(np.sum(e * e, axis=1))
+            out[f"{key}_rms_error"] = _rms(n[win])  # [m] or [rad], norm over the axes
+            out[f"{key}_max_error"] = _maxabs(n[win])
     out["peak_joint_torque"] = _maxabs(a["tau"])
     out["torque_saturations"] = int(traj.meta.get("saturations", 0))
     out["saturated_steps"] = int(traj.meta.get("saturated_steps", 0))

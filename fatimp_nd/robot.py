@@ -97,9 +97,12 @@ class RobotModel:
                     raise RobotError(f"{path}: link '{link}': mesh '{uri}' not found "
                                      f"(package:// searched in {', '.join(dirs)})")
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            with _captured_stderr() as err:
+                model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as e:
-            msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            detail = [ln.strip() for ln in err.text.splitlines() if ln.strip().startswith("Error:")]
+            msg = (detail[0][len("Error:"):].strip() if detail else
+                   str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__)
             raise RobotError(f"{path}: Pinocchio cannot build a model ({msg})") from e
         model.gravity.linear = np.asarray(gravity, dtype=float)
         return cls(model, str(path), urdf_path=path, package_dirs=dirs)
@@ -119,6 +122,7 @@ class RobotModel:
             raise FrameError(name, sorted(ROBOTS), what="example-robot-data robot")
         loader = ROBOTS[name]
         base = Path(getModelPath(loader.path))
+        base = base.resolve()
         urdf = base / loader.path / loader.urdf_subpath / loader.urdf_filename
         dirs = tuple(str(d.resolve()) for d in (base, base.parent, base.parent.parent))
         robot = cls.from_urdf(urdf, gravity, package_dirs=dirs)
@@ -298,6 +302,34 @@ class RobotModel:
     def total_mass(self) -> float:
         """Sum of link masses [kg]."""
         return float(sum(inert.mass for inert in self.model.inertias))
+
+
+class _captured_stderr:
+    """Capture what C++ code (urdfdom) writes to file descriptor 2 while the block runs."""
+
+    def __enter__(self):
+        import os
+        import tempfile
+
+        self.text = ""
+        try:
+            self._tmp = tempfile.TemporaryFile(mode="w+b")
+            self._saved = os.dup(2)
+            os.dup2(self._tmp.fileno(), 2)
+        except OSError:  # pragma: no cover - no fd 2
+            self._saved = None
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        if self._saved is not None:
+            os.dup2(self._saved, 2)
+            os.close(self._saved)
+            self._tmp.seek(0)
+            self.text = self._tmp.read().decode(errors="replace")
+            self._tmp.close()
+        return False
 
 
 # ---------------------------------------------------------------------- meshes
