@@ -1,0 +1,127 @@
+"""Robots by path or by name: meshes, joint types, locked joints, postures, limits, and the
+simulator's torque saturation counting and early stop."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fatimp_nd.config import from_dict, load
+from fatimp_nd.exceptions import ConfigError, FrameError, RobotError
+from fatimp_nd.robot import RobotModel
+from fatimp_nd.sim import Simulator
+
+REPO = Path(__file__).parents[1]
+FINGER = REPO / "urdf" / "finger2dof.urdf"
+
+
+def test_from_name_and_mesh_resolution():
+    r = RobotModel.from_name("panda")
+    assert (r.nq, r.nv) == (9, 9)
+    assert r.source == "example-robot-data:panda"
+    assert "default" in r.reference_postures()
+    assert "panda_hand_tcp" in r.ee_candidates()
+
+
+def test_unknown_robot_name_lists_robots():
+    with pytest.raises(FrameError, match=r"unknown example-robot-data robot 'pandaa' "
+                       r"\(did you mean 'panda'\?\); available: a1, .*kinova"):
+        RobotModel.from_name("pandaa")
+
+
+def test_missing_mesh_names_urdf_and_mesh(tmp_path):
+    text = FINGER.read_text().replace(
+        "</robot>", '<link name="extra"><visual><geometry><mesh filename="package://nopkg/'
+        'meshes/gone.stl"/></geometry></visual></link><joint name="ex" type="fixed">'
+        '<parent link="tip"/><child link="extra"/></joint></robot>')
+    p = tmp_path / "finger_mesh.urdf"
+    p.write_text(text)
+    with pytest.raises(RobotError) as ei:
+        RobotModel.from_urdf(p)
+    msg = str(ei.value)
+    assert str(p) in msg and "package://nopkg/meshes/gone.stl" in msg and "'extra'" in msg
+    assert "\n" not in msg
+    # with the check off it loads (meshes are not needed to simulate)
+    assert RobotModel.from_urdf(p, check_meshes=False).nv == 2
+
+
+def test_unsupported_joint_type(tmp_path):
+    p = tmp_path / "floating.urdf"
+    p.write_text('<robot name="f"><link name="a"/><link name="b"><inertial><mass value="1"/>'
+                 '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+                 '<joint name="fly" type="floating"><parent link="a"/><child link="b"/></joint>'
+                 "</robot>")
+    with pytest.raises(RobotError, match=r"joint 'fly' is of type JointModelFreeFlyer, which "
+                       "fatimp_nd does not simulate"):
+        RobotModel.from_urdf(p)
+
+
+def test_broken_urdf_messages(tmp_path):
+    p = tmp_path / "bad.urdf"
+    p.write_text("<robot")
+    with pytest.raises(RobotError, match=re.escape(str(p)) + ": not valid XML"):
+        RobotModel.from_urdf(p)
+    p.write_text('<robot name="x"><link name="a"/><joint name="j" type="revolute">'
+                 '<parent link="a"/><child link="b"/></joint></robot>')
+    with pytest.raises(RobotError, match="does not specify limits"):
+        RobotModel.from_urdf(p)
+
+
+def test_locked_joints_and_reference_posture():
+    r = RobotModel.load(name="panda", lock_joints=("panda_finger_joint1",
+                                                   "panda_finger_joint2"))
+    assert (r.nq, r.nv) == (7, 7)
+    q = r.reference_postures()["default"]
+    assert np.allclose(q, [0, -0.785398, 0, -2.35619, 0, 1.5707, 0.785398])
+    with pytest.raises(FrameError, match="unknown joint 'nope'"):
+        RobotModel.load(name="panda", lock_joints=("nope",))
+
+
+def _finger_raw(**robot):
+    exp = load(REPO / "configs" / "finger_case1.toml")
+    raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in exp.raw.items()}
+    raw["robot"] = {**raw["robot"], "urdf": str(FINGER), **robot}
+    raw["simulation"] = {**raw["simulation"], "duration": 0.2}
+    raw["metrics"] = {"window_start": 0.1}
+    return raw
+
+
+def test_effort_limit_override_is_enforced_and_counted():
+    exp = from_dict(_finger_raw(effort_limit=[0.05, 0.05]))
+    traj = Simulator(exp).run()
+    assert np.abs(traj["tau"]).max() <= 0.05 + 1e-12
+    assert traj.meta["saturations"] > 0
+    with pytest.raises(ConfigError, match="robot.effort_limit"):
+        Simulator(from_dict(_finger_raw(effort_limit=[1.0, 1.0, 1.0])))
+
+
+def test_rotational_force_axis_rejected_at_load():
+    raw = {"robot": {"name": "ur5"}, "task": {"frame": "tool0", "axes": ["rz"]},
+           "axes": {"rz": {"control": "force"}}}
+    with pytest.raises(ConfigError, match="'axes.rz.control'.*rotational.*not supported"):
+        from_dict(raw)
+
+
+def test_q0_by_posture_name_and_unknown_posture():
+    raw = {"robot": {"name": "panda", "lock_joints": ["panda_finger_joint1",
+                                                      "panda_finger_joint2"], "q0": "default"},
+           "task": {"frame": "panda_hand_tcp", "axes": ["x", "y", "z"]},
+           "axes": {}, "simulation": {"duration": 0.01}, "metrics": {"window_start": 0.0}}
+    sim = Simulator(from_dict(raw))
+    assert np.allclose(sim.q0[3], -2.35619)
+    raw["robot"]["q0"] = "home"
+    with pytest.raises(ConfigError, match="unknown reference posture 'home'.*default"):
+        Simulator(from_dict(raw))
+
+
+def test_simulator_stops_on_joint_margin_and_keeps_the_log():
+    # no gravity compensation torque can hold 1e-4 N m: the finger falls through its limit
+    raw = _finger_raw(effort_limit=[1e-4, 1e-4])
+    raw["simulation"] = {**raw["simulation"], "joint_limit_margin": 0.0, "duration": 0.5}
+    traj = Simulator(from_dict(raw)).run()
+    assert traj.failure is not None and "left its limits" in traj.failure
+    assert "simulation stopped at t = " in traj.failure
+    assert 0 < traj["t"][-1] < 0.5 and np.isfinite(traj["q"]).all()
