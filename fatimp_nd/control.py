@@ -344,6 +344,18 @@ class TaskController:
                 if tr > 0.0 and det > self._det_ratio * (tr / m) ** m:
                     inv_small(Linv, Lam)
                     return
+        else:
+            # cond_1 = |A|_1 |A^-1|_1 and cond_2 <= m cond_1: eigen-decompose only when
+            # cond_1 > cond_max / m (so no step with cond_2 > cond_max escapes the damping)
+            try:
+                Lam[:] = np.linalg.inv(Linv)
+                c1 = float(np.abs(Linv).sum(axis=0).max() * np.abs(Lam).sum(axis=0).max())
+                if math.isfinite(c1) and c1 * m <= self.cond_max:
+                    if c1 > self.max_condition:
+                        self.max_condition = c1 / m  # a lower bound of cond_2
+                    return
+            except np.linalg.LinAlgError:
+                pass
         s, U = np.linalg.eigh(Linv)  # ascending eigenvalues (m,), vectors (m, m)
         smax = s[-1] if s[-1] > 0.0 else 1.0
         cond = smax / s[0] if s[0] > 0.0 else math.inf
