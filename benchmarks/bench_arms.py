@@ -1,7 +1,8 @@
 """Time the control step and the plant step for the Panda and the UR5 beside the Pinocchio
 floor (``pin.computeAllTerms`` + ``pin.aba`` on the same model), in the same run.
 
-    PYTHONPATH=. python benchmarks/bench_arms.py [--repeats 7] [--steps 2000] [--out docs/performance_arms.md]
+    PYTHONPATH=. python benchmarks/bench_arms.py [--repeats 7] [--steps 2000]
+        [--out docs/performance_arms.md]
 
 Each figure is the median over ``repeats`` of the mean time of ``steps`` consecutive calls
 along a real trajectory of the config (the states are recorded first, so every timed call
