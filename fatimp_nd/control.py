@@ -345,14 +345,12 @@ class TaskController:
                     inv_small(Linv, Lam)
                     return
         else:
-            # cond_1 = |A|_1 |A^-1|_1 and cond_2 <= m cond_1: eigen-decompose only when
-            # cond_1 > cond_max / m (so no step with cond_2 > cond_max escapes the damping)
+            # SPD: |A|_2 <= tr A and |A^-1|_2 <= tr A^-1, so cond_2 <= tr(A) tr(A^-1): a
+            # guaranteed bound from two traces; eigen-decompose only when it exceeds cond_max
             try:
                 Lam[:] = np.linalg.inv(Linv)
-                c1 = float(np.abs(Linv).sum(axis=0).max() * np.abs(Lam).sum(axis=0).max())
-                if math.isfinite(c1) and c1 * m <= self.cond_max:
-                    if c1 > self.max_condition:
-                        self.max_condition = c1 / m  # a lower bound of cond_2
+                bound = float(np.trace(Linv)) * float(np.trace(Lam))
+                if 0.0 < bound <= self.cond_max:
                     return
             except np.linalg.LinAlgError:
                 pass

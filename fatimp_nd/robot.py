@@ -251,7 +251,15 @@ class RobotModel:
                     continue  # a locked or unknown joint
                 jm = m.joints[m.getJointId(name)]
                 if jm.nq == 1:
-                    q[jm.idx_q] = float(val.split()[0])
+                    x = float(val.split()[0])
+                    lo, hi = m.lowerPositionLimit[jm.idx_q], m.upperPositionLimit[jm.idx_q]
+                    if jm.shortname().startswith("JointModelR") and not lo <= x <= hi:
+                        # some SRDFs give a revolute angle 2 pi away from the URDF's range
+                        for k in (-1, 1):
+                            if lo <= x + 2 * k * np.pi <= hi:
+                                x += 2 * k * np.pi
+                                break
+                    q[jm.idx_q] = x
                 elif jm.nq == 2:  # continuous: (cos, sin)
                     a = float(val.split()[0])
                     q[jm.idx_q], q[jm.idx_q + 1] = np.cos(a), np.sin(a)

@@ -97,6 +97,12 @@ def initial_state(exp: Experiment, robot: RobotModel) -> tuple[np.ndarray, np.nd
         raise ConfigError("robot.q0", f"has {q0.size} values; the robot has nq = {robot.nq}")
     if v0.size != robot.nv:
         raise ConfigError("robot.v0", f"has {v0.size} values; the robot has nv = {robot.nv}")
+    m = robot.model
+    for j, info in zip(list(m.joints)[1:], robot.joints(), strict=True):
+        x = q0[j.idx_q]
+        if j.nq == 1 and not info.lower - 1e-9 <= x <= info.upper + 1e-9:
+            raise ConfigError("robot.q0", f"joint '{info.name}' = {x:g} is outside its limits "
+                              f"[{info.lower:g}, {info.upper:g}]")
     return q0, v0
 
 

@@ -96,6 +96,8 @@ class TaskSpace:
         self._T = np.eye(6)
         self._dJw = np.zeros(6)  # (6,) (d/dt Jl^-1) omega in the rotation rows
         self._tmp = np.zeros(self.m)
+        self._x6 = np.zeros(6)
+        self._S3 = np.ascontiguousarray(self.S[:, :3])  # (m, 3) translation-only tasks
 
     # ----------------------------------------------------------------- update
     def update(self, q: np.ndarray, v: np.ndarray) -> pin.Data:
@@ -131,7 +133,7 @@ class TaskSpace:
             np.matmul(self.S, J6, out=self.J)
             np.matmul(self.S, vel, out=self.xdot)
             np.matmul(self.S, acc, out=self.Jdv)
-            self.x[:] = (self.R.T @ self.position)[self.idx]
+            np.matmul(self._S3, self.position, out=self.x)
             return
         if self.R_ref is None:
             self.R_ref = self.rotation.copy()
@@ -145,7 +147,9 @@ class TaskSpace:
         np.matmul(A, acc, out=self.Jdv)
         np.matmul(self.S, self._dJw, out=self._tmp)
         self.Jdv += self._tmp
-        x6 = np.concatenate((self.position, r))
+        x6 = self._x6
+        x6[:3] = self.position
+        x6[3:] = r
         np.matmul(self.S, x6, out=self.x)
 
     def _log_jacobian(self, r: np.ndarray, w: np.ndarray) -> None:

@@ -41,3 +41,34 @@ def test_arm_quality_targets(name):
     assert m["path_rms_error"] <= 1e-3  # [m]
     assert m["orientation_rms_error"] <= 0.01  # [rad]
     assert m["torque_saturations"] == 0
+
+
+def test_two_force_axes_at_once_on_the_finger():
+    """x presses on the case-1 surface and y on a second, stiffening/softening surface."""
+    import copy
+    import tomllib
+
+    src = (REPO / "configs" / "finger_case1.toml").resolve()
+    raw = tomllib.loads(src.read_text())
+    y = copy.deepcopy(raw["axes"]["x"])
+    y["desired_position"] = {"type": "linear", "slope": 0.03, "offset": 0.015}
+    y["environment"] = {"position": 0.0175, "stiffness": {
+        "type": "sine", "offset": 20000.0, "amplitude": 5000.0, "period": 0.5, "t0": 0.0833}}
+    y["contact"]["xe_estimate"] = 0.021
+    y["desired_force"] = {"type": "piecewise", "segments": [
+        {"start": 0.0, "profile": 0.0},
+        {"start": 0.0833, "profile": {"type": "ramp", "t0": 0.0833, "t1": 0.1833,
+                                      "v0": 0.0, "v1": 10.0}},
+        {"start": 0.1833, "profile": {"type": "sine", "offset": 10.0, "amplitude": 3.0,
+                                      "period": 0.5, "t0": 0.1833}}]}
+    raw["axes"]["y"] = y
+    from fatimp_nd.config import from_dict
+
+    exp = from_dict(raw, src)
+    assert [a.name for a in exp.force_axes] == ["x", "y"]
+    traj = Simulator(exp).run()
+    m = compute_metrics(traj, 0.5)
+    assert m["failure"] is None and m["torque_saturations"] == 0
+    assert m["x"]["force_max_error"] < 0.15
+    assert m["y"]["force_max_error"] < 0.1
+    assert traj["g_hat"].shape[1] == 2  # one FAT estimator row set per force axis

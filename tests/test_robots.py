@@ -3,6 +3,7 @@ simulator's torque saturation counting and early stop."""
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import pytest
 
 from fatimp_nd.config import from_dict, load
 from fatimp_nd.exceptions import ConfigError, FrameError, RobotError
+from fatimp_nd.results import compute_metrics
 from fatimp_nd.robot import RobotModel
 from fatimp_nd.sim import Simulator
 
@@ -125,3 +127,30 @@ def test_simulator_stops_on_joint_margin_and_keeps_the_log():
     assert traj.failure is not None and "left its limits" in traj.failure
     assert "simulation stopped at t = " in traj.failure
     assert 0 < traj["t"][-1] < 0.5 and np.isfinite(traj["q"]).all()
+
+
+def test_kinova_continuous_joints_track_in_free_space():
+    """Continuous joints (nq = 9, nv = 6) integrate on the manifold; the SRDF posture whose
+    joint_3 is given 2 pi outside the URDF range is wrapped into it."""
+    raw = {"robot": {"name": "kinova", "q0": "arm_up"},
+           "task": {"frame": "j2s6s200_end_effector", "axes": ["x", "y", "z", "rx", "ry", "rz"]},
+           "axes": {"y": {"control": "position", "desired_position": {
+               "type": "sum", "terms": [-0.029741, {"type": "sine", "amplitude": 0.02,
+                                                    "period": 1.0, "phase": math.pi / 2}]}}},
+           "simulation": {"duration": 0.4, "dt": 1e-4}, "metrics": {"window_start": 0.2},
+           "controller": {"K": [50, 50, 50, 1, 1, 0.2]}}
+    sim = Simulator(from_dict(raw))
+    assert (sim.robot.nq, sim.robot.nv) == (9, 6)
+    assert 0.3316 <= sim.q0[3] <= 5.9516  # -1.5707 in the SRDF, wrapped by 2 pi
+    traj = sim.run()
+    m = compute_metrics(traj, 0.2)
+    assert m["failure"] is None and m["torque_saturations"] == 0
+    assert m["path_rms_error"] < 1e-5 and m["orientation_rms_error"] < 1e-4
+
+
+def test_q0_outside_limits_is_a_config_error():
+    raw = {"robot": {"name": "ur5", "q0": [0.0, 0.0, 4.0, 0.0, 0.0, 0.0]},
+           "task": {"frame": "tool0", "axes": ["x"]}, "axes": {},
+           "simulation": {"duration": 0.01}, "metrics": {"window_start": 0.0}}
+    with pytest.raises(ConfigError, match=r"'robot.q0': joint 'elbow_joint' = 4 is outside"):
+        Simulator(from_dict(raw))
