@@ -201,7 +201,9 @@ class RobotModel:
     def frame_id(self, name: str) -> int:
         """Frame index by name; :class:`FrameError` listing the frames if absent."""
         if not self.model.existFrame(name):
-            raise FrameError(name, self.frame_names())
+            err = FrameError(name, self.frame_names())
+            err.args = (f"{self.source}: {err}",)
+            raise err
         return self.model.getFrameId(name)
 
     def frame_names(self) -> list[str]:

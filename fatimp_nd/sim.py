@@ -143,6 +143,14 @@ class Simulator:
     """
 
     def __init__(self, exp: Experiment, controller=None, robot: RobotModel | None = None):
+        try:
+            self._build(exp, controller, robot)
+        except ConfigError as e:  # name the config file in errors found while building
+            if e.source is None and exp.source is not None:
+                raise ConfigError(e.path, e.message, source=str(exp.source)) from None
+            raise
+
+    def _build(self, exp: Experiment, controller, robot: RobotModel | None) -> None:
         self.exp = exp
         self.robot = robot or build_robot(exp)
         if controller is None:
