@@ -53,6 +53,8 @@ def summary(metrics: dict) -> str:
                          f"max {m['position_max_error'] * 1e3:.4f} {u}")
     lines.append(f"  peak joint torque {metrics['peak_joint_torque']:.3f} N m, "
                  f"saturations {metrics['torque_saturations']}")
+    if metrics.get("damped_steps"):
+        lines.append(f"  near-singular control steps (damped Lambda): {metrics['damped_steps']}")
     return "\n".join(lines)
 
 

@@ -154,8 +154,8 @@ class TaskSpace:
 
     def _log_jacobian(self, r: np.ndarray, w: np.ndarray) -> None:
         """Fill ``_T[3:, 3:] = Jl^-1(r)`` and ``_dJw[3:] = (d/dt Jl^-1(r)) w`` (scalar math)."""
-        r0, r1, r2 = float(r[0]), float(r[1]), float(r[2])
-        w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])
+        r0, r1, r2 = r.tolist()
+        w0, w1, w2 = w.tolist()
         th2 = r0 * r0 + r1 * r1 + r2 * r2
         if th2 < 1e-6:  # series: c = 1/12 + th^2/720, c'/th = 1/360
             c = 1.0 / 12.0 + th2 / 720.0
@@ -168,21 +168,21 @@ class TaskSpace:
             c = 1.0 / th2 - cot / (2.0 * th)
             dc = -2.0 / (th2 * th) + csc2 / (4.0 * th) + cot / (2.0 * th2)
             dc_over_th = dc / th
+        # Jl^-1 = I - [r]/2 + c [r]^2,  [r]^2 = r r^T - th^2 I  (Python floats: no numpy
+        # scalars in this arithmetic)
+        t00 = 1.0 + c * (r0 * r0 - th2)
+        t11 = 1.0 + c * (r1 * r1 - th2)
+        t22 = 1.0 + c * (r2 * r2 - th2)
+        c01, c02, c12 = c * r0 * r1, c * r0 * r2, c * r1 * r2
+        t01, t10 = 0.5 * r2 + c01, -0.5 * r2 + c01
+        t02, t20 = -0.5 * r1 + c02, 0.5 * r1 + c02
+        t12, t21 = 0.5 * r0 + c12, -0.5 * r0 + c12
         T = self._T
-        # Jl^-1 = I - [r]/2 + c [r]^2,  [r]^2 = r r^T - th^2 I
-        T[3, 3] = 1.0 + c * (r0 * r0 - th2)
-        T[4, 4] = 1.0 + c * (r1 * r1 - th2)
-        T[5, 5] = 1.0 + c * (r2 * r2 - th2)
-        T[3, 4] = 0.5 * r2 + c * r0 * r1
-        T[4, 3] = -0.5 * r2 + c * r0 * r1
-        T[3, 5] = -0.5 * r1 + c * r0 * r2
-        T[5, 3] = 0.5 * r1 + c * r0 * r2
-        T[4, 5] = 0.5 * r0 + c * r1 * r2
-        T[5, 4] = -0.5 * r0 + c * r1 * r2
+        T[3:, 3:] = ((t00, t01, t02), (t10, t11, t12), (t20, t21, t22))
         # rdot = Jl^-1 w
-        d0 = T[3, 3] * w0 + T[3, 4] * w1 + T[3, 5] * w2
-        d1 = T[4, 3] * w0 + T[4, 4] * w1 + T[4, 5] * w2
-        d2 = T[5, 3] * w0 + T[5, 4] * w1 + T[5, 5] * w2
+        d0 = t00 * w0 + t01 * w1 + t02 * w2
+        d1 = t10 * w0 + t11 * w1 + t12 * w2
+        d2 = t20 * w0 + t21 * w1 + t22 * w2
         # (d/dt Jl^-1) w = -rdot x w / 2 + c' thdot r x (r x w)
         #                  + c (rdot x (r x w) + r x (rdot x w))
         rw0, rw1, rw2 = r1 * w2 - r2 * w1, r2 * w0 - r0 * w2, r0 * w1 - r1 * w0  # r x w
@@ -191,10 +191,9 @@ class TaskSpace:
         drw0, drw1, drw2 = d1 * rw2 - d2 * rw1, d2 * rw0 - d0 * rw2, d0 * rw1 - d1 * rw0
         rdw0, rdw1, rdw2 = r1 * dw2 - r2 * dw1, r2 * dw0 - r0 * dw2, r0 * dw1 - r1 * dw0
         k = dc_over_th * (r0 * d0 + r1 * d1 + r2 * d2)  # c' thdot = (c'/th)(r . rdot)
-        dj = self._dJw
-        dj[3] = -0.5 * dw0 + k * rrw0 + c * (drw0 + rdw0)
-        dj[4] = -0.5 * dw1 + k * rrw1 + c * (drw1 + rdw1)
-        dj[5] = -0.5 * dw2 + k * rrw2 + c * (drw2 + rdw2)
+        self._dJw[3:] = (-0.5 * dw0 + k * rrw0 + c * (drw0 + rdw0),
+                         -0.5 * dw1 + k * rrw1 + c * (drw1 + rdw1),
+                         -0.5 * dw2 + k * rrw2 + c * (drw2 + rdw2))
 
     # ----------------------------------------------------------------- helpers
     def task_to_world_force(self, f: np.ndarray) -> np.ndarray:
