@@ -12,7 +12,7 @@ from fatimp_nd.results import compute_metrics
 from fatimp_nd.sim import Simulator
 
 REPO = Path(__file__).parents[1]
-ARM_CONFIGS = ["panda_wipe.toml", "ur5_polish.toml"]
+ARM_CONFIGS = ["panda_wipe.toml", "ur5_polish.toml", "panda_corner.toml"]
 
 
 @pytest.mark.parametrize("name", ARM_CONFIGS)
@@ -36,8 +36,9 @@ def test_arm_quality_targets(name):
     traj = Simulator(exp).run()
     m = compute_metrics(traj, exp.metrics.window_start)
     assert m["failure"] is None
-    assert m["z"]["force_max_error"] <= 0.2  # [N] over t >= 0.5 s
-    assert m["z"]["contact_losses"] == 0
+    for ax in traj.force_axes:
+        assert m[ax]["force_max_error"] <= 0.2  # [N] over t >= 0.5 s
+        assert m[ax]["contact_losses"] == 0
     assert m["path_rms_error"] <= 1e-3  # [m]
     assert m["orientation_rms_error"] <= 0.01  # [rad]
     assert m["torque_saturations"] == 0
