@@ -65,6 +65,7 @@ class RobotConfig:
     lock_joints: tuple[str, ...] = ()  # joints fixed at their neutral value (reduced model)
     check_meshes: bool = True  # a missing mesh file is an error at load
     effort_limit: tuple[float, ...] | None = None  # [N m | N] per joint; None: the URDF's
+    q0_ik: Mapping[str, Any] | None = None  # solve q0: frame position [m] (+ rpy [rad])
 
 
 @dataclass(frozen=True)
@@ -328,7 +329,7 @@ def _robot(t: Any, base: Path) -> RobotConfig:
     p = "robot"
     t = as_table(t, p)
     check_keys(t, ("urdf", "name", "gravity", "q0", "v0", "srdf", "lock_joints",
-                   "check_meshes", "effort_limit"), p)
+                   "check_meshes", "effort_limit", "q0_ik"), p)
     if ("urdf" in t) == ("name" in t):
         raise ConfigError(p, "give exactly one of 'urdf' (a path) or 'name' "
                              "(an example-robot-data robot)")
@@ -365,8 +366,19 @@ def _robot(t: Any, base: Path) -> RobotConfig:
         effort = as_float_list(t["effort_limit"], join(p, "effort_limit"))
         for i, x in enumerate(effort):
             as_positive(x, join(join(p, "effort_limit"), i))
+    q0_ik = None
+    if "q0_ik" in t:
+        ip = join(p, "q0_ik")
+        it = as_table(t["q0_ik"], ip)
+        check_keys(it, ("position", "rpy", "frame", "tolerance"), ip, required=("position",))
+        q0_ik = {"position": as_float_list(it["position"], join(ip, "position"), 3)}
+        if "rpy" in it:
+            q0_ik["rpy"] = as_float_list(it["rpy"], join(ip, "rpy"), 3)
+        if "frame" in it:
+            q0_ik["frame"] = as_str(it["frame"], join(ip, "frame"))
+        q0_ik["tolerance"] = as_positive(it.get("tolerance", 1e-6), join(ip, "tolerance"))
     return RobotConfig(urdf, name, gravity, q0, v0, srdf, lock, check_meshes,  # type: ignore
-                       effort)
+                       effort, q0_ik)
 
 
 def _free_space(t: Any, p: str, default: FreeSpaceGains) -> FreeSpaceGains:

@@ -268,6 +268,43 @@ class RobotModel:
             out[gs.get("name", "")] = q
         return out
 
+    def solve_ik(self, frame: str, position, rotation: np.ndarray | None = None,
+                 q_seed: np.ndarray | None = None, tol: float = 1e-9, iterations: int = 300,
+                 damping: float = 1e-6) -> tuple[np.ndarray, float]:
+        """A configuration (nq,) placing ``frame`` at ``position`` [m] (and ``rotation``).
+
+        Damped least squares (Levenberg-Marquardt on the SE(3) or R^3 error, joints
+        clamped to their limits) from ``q_seed`` (default: neutral). Returns q and the
+        final error norm [m | rad]; the caller decides whether it converged.
+        """
+        m = self.model
+        d = m.createData()
+        fid = self.frame_id(frame)
+        q = self.neutral() if q_seed is None else np.array(q_seed, dtype=float)
+        target_p = np.asarray(position, dtype=float)
+        lo = np.where(np.isfinite(m.lowerPositionLimit), m.lowerPositionLimit, -np.inf)
+        hi = np.where(np.isfinite(m.upperPositionLimit), m.upperPositionLimit, np.inf)
+        err_norm = np.inf
+        for _ in range(iterations):
+            pin.framesForwardKinematics(m, d, q)
+            oMf = d.oMf[fid]
+            J = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED)  # (6, nv)
+            if rotation is None:
+                err = oMf.translation - target_p  # (3,) world
+                J = J[:3]
+            else:
+                err = np.concatenate((oMf.translation - target_p,
+                                      pin.log3(oMf.rotation @ np.asarray(rotation).T)))
+            err_norm = float(np.linalg.norm(err))
+            if err_norm < tol:
+                break
+            lam = damping + 1e-3 * err_norm
+            dq = -J.T @ np.linalg.solve(J @ J.T + lam * np.eye(J.shape[0]), err)
+            q = pin.integrate(m, q, dq)
+            if self.euclidean:
+                q = np.clip(q, lo, hi)
+        return q, err_norm
+
     def effort_limits(self) -> np.ndarray:
         """Joint torque limits (nv,) [N m or N] from the URDF; inf where none (<= 0) given."""
         e = np.asarray(self.model.effortLimit, dtype=float)

@@ -92,6 +92,22 @@ def initial_state(exp: Experiment, robot: RobotModel) -> tuple[np.ndarray, np.nd
     """q0 (nq,), v0 (nv,) from the config, checked against the model's sizes."""
     r = exp.robot
     q0 = configuration(r.q0, robot, "robot.q0") if r.q0 is not None else robot.neutral()
+    if r.q0_ik is not None:  # q0 (or neutral) is the seed
+        ik = r.q0_ik
+        frame = ik.get("frame", exp.task.frame)
+        try:
+            robot.frame_id(frame)
+        except FrameError as e:
+            raise ConfigError("robot.q0_ik.frame", str(e)) from None
+        rot = rpy_matrix(ik["rpy"]) if "rpy" in ik else None
+        q0, err = robot.solve_ik(frame, ik["position"], rot, q0)
+        if err > ik["tolerance"]:
+            raise ConfigError("robot.q0_ik", f"no configuration puts '{frame}' at "
+                              f"{list(ik['position'])} m" + (f", rpy {list(ik['rpy'])} rad"
+                                                             if rot is not None else "")
+                              + f" within the joint limits (residual {err:.3g} > tolerance "
+                              f"{ik['tolerance']:g}); move the target or give a better seed "
+                              "in robot.q0")
     v0 = np.array(r.v0, dtype=float) if r.v0 is not None else np.zeros(robot.nv)
     if q0.size != robot.nq:
         raise ConfigError("robot.q0", f"has {q0.size} values; the robot has nq = {robot.nq}")

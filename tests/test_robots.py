@@ -154,3 +154,21 @@ def test_q0_outside_limits_is_a_config_error():
            "simulation": {"duration": 0.01}, "metrics": {"window_start": 0.0}}
     with pytest.raises(ConfigError, match=r"'robot.q0': joint 'elbow_joint' = 4 is outside"):
         Simulator(from_dict(raw))
+
+
+def test_q0_solved_from_a_frame_pose():
+    import pinocchio as pin
+
+    raw = {"robot": {"name": "ur5", "q0": [0.0, -1.9, 1.9, -1.57, -1.57, 0.0],
+                     "q0_ik": {"position": [0.4, 0.1, 0.3], "rpy": [math.pi, 0.0, 0.0]}},
+           "task": {"frame": "tool0", "axes": ["x"]}, "axes": {},
+           "simulation": {"duration": 0.01}, "metrics": {"window_start": 0.0}}
+    sim = Simulator(from_dict(raw))
+    d = sim.robot.model.createData()
+    pin.framesForwardKinematics(sim.robot.model, d, sim.q0)
+    oMf = d.oMf[sim.robot.frame_id("tool0")]
+    assert np.allclose(oMf.translation, [0.4, 0.1, 0.3], atol=1e-6)
+    assert np.linalg.norm(pin.log3(oMf.rotation.T @ pin.rpy.rpyToMatrix(math.pi, 0, 0))) < 1e-6
+    raw["robot"]["q0_ik"] = {"position": [2.0, 0.0, 0.0]}  # beyond the UR5's reach
+    with pytest.raises(ConfigError, match=r"'robot.q0_ik': no configuration puts 'tool0'"):
+        Simulator(from_dict(raw))
