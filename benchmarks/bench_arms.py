@@ -2,7 +2,7 @@
 floor (``pin.computeAllTerms`` + ``pin.aba`` on the same model), in the same run.
 
     PYTHONPATH=. python benchmarks/bench_arms.py [--repeats 7] [--steps 2000]
-        [--out docs/performance_arms.md]
+        [--out FILE.md]
 
 Each figure is the median over ``repeats`` of the mean time of ``steps`` consecutive calls
 along a real trajectory of the config (the states are recorded first, so every timed call
@@ -85,11 +85,34 @@ def bench(name: str, steps: int, repeats: int) -> dict[str, float]:
             v += dt * a
             q += dt * v
 
-    for fn in (floor, control, plant):  # warm-up
+    # parts of the control step, each timed alone at the state the step leaves behind
+    cts, cr = ctrl.ts, ctrl.cref
+    cdata = cts.data
+
+    def part_update(k):
+        for i in range(k):
+            j = sel[i % n]
+            cts.update(qs[j], vs[j])
+
+    def part_cref(k):
+        for _ in range(k):
+            cr.step(0.3, ctrl.tau_c, ctrl._xf, ctrl._vf, ctrl._ff, ctrl.fdot, ctrl.fd,
+                    ctrl.fd_d, ctrl.fd_dd, ctrl.in_contact, ctrl.feedforward, ctrl.dt)
+
+    def part_inner(k):
+        for i in range(k):
+            ctrl._inner(cdata, fs[sel[i % n]])
+
+    for fn in (floor, control, plant, part_update, part_cref, part_inner):  # warm-up
         fn(min(200, steps))
-    return {"nv": model.nv, "m": ts.m, "floor": _median_us(floor, steps, repeats),
-            "control": _median_us(control, steps, repeats),
-            "plant": _median_us(plant, steps, repeats)}
+    out = {"nv": model.nv, "m": ts.m, "floor": _median_us(floor, steps, repeats),
+           "control": _median_us(control, steps, repeats),
+           "plant": _median_us(plant, steps, repeats)}
+    ctrl.step(float(ts_[sel[-1]]), qs[sel[-1]], vs[sel[-1]], fs[sel[-1]])
+    out["update"] = _median_us(part_update, steps, repeats)
+    out["cref"] = _median_us(part_cref, steps, repeats)
+    out["inner"] = _median_us(part_inner, steps, repeats)
+    return out
 
 
 def main(argv=None) -> int:
@@ -97,11 +120,14 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--steps", type=int, default=2000)
-    p.add_argument("--out", help="write the Markdown table here (e.g. docs/performance_arms.md)")
+    p.add_argument("--out", help="also write the Markdown tables to this file")
     args = p.parse_args(argv)
-    rows = []
+    rows, parts = [], []
     for name in CONFIGS:
         r = bench(name, args.steps, args.repeats)
+        rest = r["control"] - r["update"] - r["cref"] - r["inner"]
+        parts.append(f"| {name} | {r['update']:.1f} | {r['cref']:.1f} | {r['inner']:.1f} | "
+                     f"{rest:.1f} |")
         rows.append(
             f"| {name} | {r['nv']} | {r['m']} | {r['floor']:.1f} | {r['control']:.1f} | "
             f"{r['control'] / r['floor']:.2f} | {r['plant']:.1f} | {r['plant'] / r['floor']:.2f} | "
@@ -110,6 +136,12 @@ def main(argv=None) -> int:
             "plant step [us] | plant / floor | (control + plant) / floor |\n"
             "|---|---|---|---|---|---|---|---|---|")
     table = head + "\n" + "\n".join(rows)
+    table += ("\n\nParts of the control step [us]: TaskSpace.update (computeAllTerms + frame "
+              "quantities), the FAT contact reference (FatContactTarget.step with its FatBank), "
+              "the inner law (_inner: M^-1, Lambda, null space), and the rest of "
+              "TaskController.step (profiles, phases, blending; by difference):\n\n"
+              "| robot | TaskSpace.update | FAT contact reference | inner law | rest of step |\n"
+              "|---|---|---|---|---|\n" + "\n".join(parts))
     print(table)
     if args.out:
         from fatimp_nd.results import atomic_write
