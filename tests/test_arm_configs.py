@@ -12,7 +12,7 @@ from fatimp_nd.results import compute_metrics
 from fatimp_nd.sim import Simulator
 
 REPO = Path(__file__).parents[1]
-ARM_CONFIGS = ["panda_wipe.toml", "ur5_polish.toml", "panda_corner.toml"]
+ARM_CONFIGS = ["panda_wipe.toml", "ur5_polish.toml", "panda_corner.toml", "panda_wipe_1khz.toml"]
 
 
 @pytest.mark.parametrize("name", ARM_CONFIGS)
