@@ -172,3 +172,22 @@ def test_q0_solved_from_a_frame_pose():
     raw["robot"]["q0_ik"] = {"position": [2.0, 0.0, 0.0]}  # beyond the UR5's reach
     with pytest.raises(ConfigError, match=r"'robot.q0_ik': no configuration puts 'tool0'"):
         Simulator(from_dict(raw))
+
+
+def test_simulator_stops_on_non_finite_state_and_keeps_the_log():
+    from fatimp_nd.control import TaskController
+
+    class Broken(TaskController):
+        def step(self, t, q, v, f_meas):
+            tau = super().step(t, q, v, f_meas)
+            if t >= 0.05:
+                tau[:] = np.nan
+            return tau
+
+    exp = from_dict(_finger_raw())
+    sim = Simulator(exp)
+    sim.ctrl = Broken(exp, sim.robot)
+    traj = sim.run()
+    assert traj.failure is not None and "state became non-finite" in traj.failure
+    assert "simulation stopped at t = 0.0501" in traj.failure
+    assert abs(traj["t"][-1] - 0.05) < 1e-3 and np.isfinite(traj["q"][:-1]).all()
