@@ -90,8 +90,68 @@ def describe(urdf_or_name: str) -> str:
     return "\n".join(lines)
 
 
+def describe_frame(urdf_or_name: str, frame: str, q: str | None = None,
+                   lock_joints: tuple[str, ...] = ()) -> str:
+    """The frame's pose, Jacobian conditioning and task-space inertia at a configuration.
+
+    ``q`` is an SRDF posture name, comma-separated joint values, or None (neutral). The
+    diagonal of Lambda (6-D, world-aligned axes) bounds the inner-law gains: K_i / Lambda_ii
+    must stay well below 1 / control_dt.
+    """
+    import numpy as np
+    import pinocchio as pin
+
+    from .robot import RobotModel
+
+    robot = RobotModel.resolve(urdf_or_name)
+    if lock_joints:
+        robot = robot.locked_joints(tuple(lock_joints))
+    fid = robot.frame_id(frame)
+    if q is None:
+        qv, where = robot.neutral(), "neutral configuration"
+    elif q in robot.reference_postures():
+        qv, where = robot.reference_postures()[q], f"reference posture '{q}'"
+    else:
+        try:
+            qv = np.array([float(x) for x in q.split(",")])
+        except ValueError:
+            raise RobotError(f"--q '{q}': not a posture name (defined: "
+                             f"{', '.join(robot.reference_postures()) or 'none'}) nor "
+                             "comma-separated numbers") from None
+        if qv.size != robot.nq:
+            raise RobotError(f"--q has {qv.size} values; the robot has nq = {robot.nq}")
+        where = "q = " + ", ".join(f"{x:g}" for x in qv)
+    m = robot.model
+    d = m.createData()
+    pin.computeAllTerms(m, d, qv, np.zeros(robot.nv))
+    pin.updateFramePlacement(m, d, fid)
+    oMf = d.oMf[fid]
+    J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+    sv = np.linalg.svd(J, compute_uv=False)
+    M = np.triu(d.M) + np.triu(d.M, 1).T
+    lines = [f"frame '{frame}' at the {where} (joint values {np.round(qv, 4).tolist()})",
+             f"  position [m]: {np.round(oMf.translation, 5).tolist()}",
+             f"  rpy [rad]: {np.round(pin.rpy.matrixToRpy(oMf.rotation), 5).tolist()}",
+             f"  singular values of the 6-D Jacobian: {np.round(sv, 5).tolist()}"
+             + (f" (condition {sv[0] / sv[-1]:.3g})" if sv[-1] > 0 else " (singular)")]
+    Linv = J @ np.linalg.solve(M, J.T)
+    s = np.linalg.eigvalsh(Linv)
+    if s[0] > 1e-12 * s[-1]:
+        lam = np.diag(np.linalg.inv(Linv))
+        lines.append("  diag Lambda (x y z [kg], rx ry rz [kg m^2]): "
+                     + ", ".join(f"{x:.4g}" for x in lam))
+        lines.append("  inner-law gains: keep K_i / Lambda_ii well below 1 / control_dt")
+    else:
+        lines.append("  Lambda: the 6-D task is singular here (rank "
+                     f"{int(np.sum(sv > 1e-9 * sv[0]))}); select fewer axes or move")
+    return "\n".join(lines)
+
+
 def _cmd_inspect(args: argparse.Namespace) -> int:
     print(describe(args.robot))
+    if args.frame:
+        print()
+        print(describe_frame(args.robot, args.frame, args.q, tuple(args.lock or ())))
     return 0
 
 
@@ -100,5 +160,11 @@ def register(sub) -> None:
     p = sub.add_parser("inspect", help="print a robot's DOF, joint tree, limits, masses and "
                        "frames (a URDF path or an example-robot-data name)")
     p.add_argument("robot", help="a URDF file, or a robot name such as panda, ur5, kinova")
+    p.add_argument("--frame", help="also show this frame's pose, Jacobian singular values and "
+                   "task-space inertia Lambda")
+    p.add_argument("--q", help="configuration for --frame: an SRDF posture name or "
+                   "comma-separated joint values (default: neutral)")
+    p.add_argument("--lock", action="append", metavar="JOINT",
+                   help="lock this joint at its neutral value (repeatable), as robot.lock_joints")
     p.set_defaults(func=_cmd_inspect)
 

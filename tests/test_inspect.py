@@ -48,3 +48,16 @@ def test_inspect_broken_urdf(tmp_path, capsys):
 def test_inspect_unknown_name(capsys):
     assert main(["inspect", "ur55"]) == 2
     assert "unknown example-robot-data robot 'ur55' (did you mean" in capsys.readouterr().err
+
+
+def test_inspect_frame_lambda(capsys):
+    assert main(["inspect", "panda", "--frame", "panda_hand_tcp", "--q", "default",
+                 "--lock", "panda_finger_joint1", "--lock", "panda_finger_joint2"]) == 0
+    out = capsys.readouterr().out
+    assert "frame 'panda_hand_tcp' at the reference posture 'default'" in out
+    assert "position [m]: [0.30687, -0.0, 0.48688]" in out
+    assert "diag Lambda (x y z [kg], rx ry rz [kg m^2]): 11, 4.303, 5.076" in out
+    assert main(["inspect", "ur5", "--frame", "tool0"]) == 0  # stretched out: singular
+    assert "the 6-D task is singular here (rank 5)" in capsys.readouterr().out
+    assert main(["inspect", "ur5", "--frame", "tool0", "--q", "home"]) == 2
+    assert "--q 'home': not a posture name" in capsys.readouterr().err
