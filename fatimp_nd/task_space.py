@@ -90,14 +90,20 @@ class TaskSpace:
         self.J = np.zeros((self.m, self.nv))  # (m, nv)
         self.Jdv = np.zeros(self.m)  # (m,) Jdot v
         self.position = np.zeros(3)  # frame origin in the world [m]
-        self.rotation = np.eye(3)  # frame orientation in the world
-        self.r = np.zeros(3)  # log3(R R_ref^T), world [rad]
+        self.rotation = np.eye(3)  # frame orientation in the world (rotation axes only)
+        self._zero_nv = np.zeros(self.nv)
+        lin_idx = self.idx[self.lin_rows] if self.lin_rows.size else np.zeros(0, dtype=int)
+        self._Rsel_lin = np.ascontiguousarray(self.R.T[lin_idx])  # (k, 3)
+        self._all_lin = not self.has_rotation
+        self._Rsel = self._Rsel_lin if self._all_lin else None
+        # rotation axes: r = log3(R R_ref^T) and the log-map Jacobian
+        self.r = np.zeros(3)  # (3,) world [rad]
         self._A = np.zeros((self.m, 6))  # (m, 6) S blockdiag(I, Jl^-1)
         self._T = np.eye(6)
         self._dJw = np.zeros(6)  # (6,) (d/dt Jl^-1) omega in the rotation rows
         self._tmp = np.zeros(self.m)
         self._x6 = np.zeros(6)
-        self._S3 = np.ascontiguousarray(self.S[:, :3])  # (m, 3) translation-only tasks
+        self._w6 = np.zeros(6)
 
     # ----------------------------------------------------------------- update
     def update(self, q: np.ndarray, v: np.ndarray) -> pin.Data:
@@ -115,42 +121,72 @@ class TaskSpace:
     def update_kinematics(self, q: np.ndarray, v: np.ndarray) -> pin.Data:
         """Kinematics only (x, xdot, J, Jdv), without M and nle: cheaper."""
         model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q, v, np.zeros(self.nv))
+        pin.forwardKinematics(model, data, q, v, self._zero_nv)
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacement(model, data, self.fid)
         self._fill(data)
         return data
 
+    def update_contact(self, q: np.ndarray, v: np.ndarray) -> pin.Data:
+        """The least the simulator's contact model needs: x, xdot = J v and J.
+
+        ``Jdv`` is not updated. Rotation coordinates are updated.
+        """
+        model, data, fid = self.model, self.data, self.fid
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacement(model, data, fid)
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
+        if self._all_lin:
+            self.S.dot(J6, out=self.J)
+            self.J.dot(v, out=self.xdot)
+            self._coords(data.oMf[fid])
+            return data
+        J6.dot(v, out=self._w6)  # world-aligned frame velocity (6,)
+        self._rotation_terms(data.oMf[fid], self._w6)
+        self._A.dot(J6, out=self.J)
+        self.J.dot(v, out=self.xdot)
+        return data
+
     def _fill(self, data: pin.Data) -> None:
         model, fid = self.model, self.fid
-        oMf = data.oMf[fid]
-        self.position[:] = oMf.translation
-        self.rotation[:] = oMf.rotation
         J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
         vel = pin.getFrameVelocity(model, data, fid, _LWA).vector  # (6,)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector  # (6,)
-        if not self.has_rotation:
-            np.matmul(self.S, J6, out=self.J)
-            np.matmul(self.S, vel, out=self.xdot)
-            np.matmul(self.S, acc, out=self.Jdv)
-            np.matmul(self._S3, self.position, out=self.x)
+        if self._all_lin:
+            S = self.S
+            S.dot(J6, out=self.J)  # (m, nv)
+            S.dot(vel, out=self.xdot)
+            S.dot(acc, out=self.Jdv)
+            self._coords(data.oMf[fid])
             return
+        self._rotation_terms(data.oMf[fid], vel)
+        A = self._A
+        A.dot(J6, out=self.J)
+        A.dot(vel, out=self.xdot)
+        A.dot(acc, out=self.Jdv)
+        self.S.dot(self._dJw, out=self._tmp)
+        self.Jdv += self._tmp
+
+    def _coords(self, oMf: pin.SE3) -> None:
+        """Translation-only tasks: x = R^T p on the selected rows."""
+        pos = self.position
+        pos[:] = oMf.translation
+        self._Rsel.dot(pos, out=self.x)
+
+    def _rotation_terms(self, oMf: pin.SE3, vel: np.ndarray) -> None:
+        """Fill x (translation and log-map rows), A = S blockdiag(I, Jl^-1), (d/dt Jl^-1) w."""
+        self.position[:] = oMf.translation
+        self.rotation[:] = oMf.rotation
         if self.R_ref is None:
             self.R_ref = self.rotation.copy()
         r = self.r
         r[:] = pin.log3(self.rotation @ self.R_ref.T)  # (3,) world
         self._log_jacobian(r, vel[3:])
-        A = self._A
-        np.matmul(self.S, self._T, out=A)
-        np.matmul(A, J6, out=self.J)
-        np.matmul(A, vel, out=self.xdot)
-        np.matmul(A, acc, out=self.Jdv)
-        np.matmul(self.S, self._dJw, out=self._tmp)
-        self.Jdv += self._tmp
+        self.S.dot(self._T, out=self._A)
         x6 = self._x6
         x6[:3] = self.position
         x6[3:] = r
-        np.matmul(self.S, x6, out=self.x)
+        self.S.dot(x6, out=self.x)
 
     def _log_jacobian(self, r: np.ndarray, w: np.ndarray) -> None:
         """Fill ``_T[3:, 3:] = Jl^-1(r)`` and ``_dJw[3:] = (d/dt Jl^-1(r)) w`` (scalar math)."""

@@ -189,5 +189,6 @@ def test_simulator_stops_on_non_finite_state_and_keeps_the_log():
     sim.ctrl = Broken(exp, sim.robot)
     traj = sim.run()
     assert traj.failure is not None and "state became non-finite" in traj.failure
-    assert "simulation stopped at t = 0.0501" in traj.failure
+    t_fail = float(traj.failure.split("t = ")[1].split(" s")[0])
+    assert 0.05 < t_fail <= 0.0511  # checked every 10 plant steps
     assert abs(traj["t"][-1] - 0.05) < 1e-3 and np.isfinite(traj["q"][:-1]).all()
