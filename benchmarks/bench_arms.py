@@ -77,9 +77,9 @@ def bench(name: str, steps: int, repeats: int) -> dict[str, float]:
             j = sel[i % n]
             q = qs[j].copy()
             v = vs[j].copy()
-            ts.update_kinematics(q, v)
+            ts.update_contact(q, v)  # as Simulator.run
             f = env.evaluate(float(ts_[j]), ts.x, ts.xdot)
-            np.matmul(ts.J.T, f, out=jtf)
+            ts.J.T.dot(f, out=jtf)
             np.subtract(tau[j], jtf, out=tot)
             a = pin.aba(model, pdata, q, v, tot)
             v += dt * a
