@@ -142,6 +142,16 @@ class TaskConfig:
     frame: str
     axes: tuple[AxisConfig, ...]
     rotation_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # world orientation [rad] at which rotation coordinates are 0; None: the start one
+    reference_rpy: tuple[float, float, float] | None = None
+
+    def reference_rotation(self):
+        """The reference orientation (3, 3) of the rotation axes, or None (start orientation)."""
+        if self.reference_rpy is None:
+            return None
+        from .task_space import rpy_matrix
+
+        return rpy_matrix(self.reference_rpy)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -435,7 +445,8 @@ def _fat(t: Any, p: str, default: FatConfig | None = None) -> FatConfig:
 def _task(t: Any, axes_t: Any, fat_default: FatConfig) -> TaskConfig:
     p = "task"
     t = as_table(t, p)
-    check_keys(t, ("frame", "axes", "rotation_rpy", "free_space"), p, required=("frame", "axes"))
+    check_keys(t, ("frame", "axes", "rotation_rpy", "reference_rpy", "free_space"), p,
+               required=("frame", "axes"))
     frame = as_str(t["frame"], join(p, "frame"))
     names = t["axes"]
     if not isinstance(names, list) or not names:
@@ -450,7 +461,10 @@ def _task(t: Any, axes_t: Any, fat_default: FatConfig) -> TaskConfig:
     axes_t = as_table(axes_t, "axes")
     check_keys(axes_t, names, "axes")
     axes = tuple(_axis(a, axes_t.get(a, {}), fs_default, fat_default) for a in names)
-    return TaskConfig(frame=frame, axes=axes, rotation_rpy=rpy)  # type: ignore[arg-type]
+    ref = (as_float_list(t["reference_rpy"], join(p, "reference_rpy"), 3)
+           if "reference_rpy" in t else None)
+    return TaskConfig(frame=frame, axes=axes, rotation_rpy=rpy,  # type: ignore[arg-type]
+                      reference_rpy=ref)  # type: ignore[arg-type]
 
 
 def _axis(name: str, t: Any, fs_default: FreeSpaceGains, fat_default: FatConfig) -> AxisConfig:

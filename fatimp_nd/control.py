@@ -57,7 +57,8 @@ class TaskController:
             robot.frame_id(task.frame)
         except Exception as e:
             raise ConfigError("task.frame", str(e)) from None
-        self.ts = TaskSpace(robot, task.frame, task.names, rpy_matrix(task.rotation_rpy))
+        self.ts = TaskSpace(robot, task.frame, task.names, rpy_matrix(task.rotation_rpy),
+                            task.reference_rotation())
         m, nv = self.ts.m, robot.nv
         if m > nv:
             raise ConfigError("task.axes", f"{m} task axes but the robot has only {nv} joints "

@@ -175,7 +175,8 @@ class Simulator:
             controller = make_controller(exp, self.robot)
         self.ctrl = controller
         task = exp.task
-        self.ts = TaskSpace(self.robot, task.frame, task.names, rpy_matrix(task.rotation_rpy))
+        self.ts = TaskSpace(self.robot, task.frame, task.names, rpy_matrix(task.rotation_rpy),
+                            task.reference_rotation())
         self.env = build_environment(exp)
         self.sensor = ForceSensor(exp.sensor, self.ts.m, exp.simulation.control_dt)
         self.q0, self.v0 = initial_state(exp, self.robot)

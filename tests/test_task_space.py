@@ -233,3 +233,26 @@ def test_three_link_planar_arm_closed_form(tmp_path):
         assert np.allclose(ts.x, [tip[0], tip[1], ang], atol=1e-12)
         assert np.allclose(ts.J[:2], Js[2], atol=1e-12)
         assert np.allclose(ts.J[2], [1.0, 1.0, 1.0], atol=1e-12)
+
+
+def test_reference_orientation_from_config_is_reached():
+    """task.reference_rpy: rotation coordinates are zero at that world orientation, so
+    holding them at 0 turns the tool there (here 0.1 rad away from the start)."""
+    from fatimp_nd.sim import Simulator
+
+    raw = {"robot": {"name": "ur5", "q0": [0.0, -1.9, 1.9, -1.57, -1.57, 0.0]},
+           "task": {"frame": "tool0", "axes": ["x", "y", "z", "rx", "ry", "rz"],
+                    "reference_rpy": [math.pi, 0.1, -math.pi / 2]},
+           "axes": {a: {"control": "position", "desired_position": 0.0}
+                    for a in ("rx", "ry", "rz")},
+           "simulation": {"duration": 0.3, "dt": 1e-4}, "metrics": {"window_start": 0.2},
+           # Z(0) = -lambda e(0) != 0 decays at K / Lambda: Lambda_rx,ry,rz ~ 0.27, 0.34, 0.04
+           "controller": {"K": [50, 50, 50, 20, 20, 2]}}
+    sim = Simulator(from_dict(raw))
+    traj = sim.run()
+    assert traj.failure is None
+    x0 = traj["x"][0, 3:]
+    assert 0.05 < np.linalg.norm(x0) < 0.2  # the start is ~0.1 rad from the reference
+    R_end = sim.ts.rotation
+    err = pin.log3(R_end @ rpy_matrix((math.pi, 0.1, -math.pi / 2)).T)
+    assert np.linalg.norm(err) < 1e-3  # from 0.1 rad at the start
