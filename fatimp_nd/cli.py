@@ -53,6 +53,9 @@ def summary(metrics: dict) -> str:
                          f"max {m['position_max_error'] * k:.3g} {unit}")
     lines.append(f"  peak joint torque {metrics['peak_joint_torque']:.3f} N m, "
                  f"saturations {metrics['torque_saturations']}")
+    if "path_rms_error" in metrics and "orientation_rms_error" in metrics:
+        lines.append(f"  path error RMS {metrics['path_rms_error'] * 1e3:.3g} mm, orientation "
+                     f"error RMS {metrics['orientation_rms_error'] * 1e3:.3g} mrad")
     if metrics.get("damped_steps"):
         lines.append(f"  near-singular control steps (damped Lambda): {metrics['damped_steps']}")
     return "\n".join(lines)
