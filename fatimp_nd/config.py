@@ -66,6 +66,7 @@ class RobotConfig:
     check_meshes: bool = True  # a missing mesh file is an error at load
     effort_limit: tuple[float, ...] | None = None  # [N m | N] per joint; None: the URDF's
     q0_ik: Mapping[str, Any] | None = None  # solve q0: frame position [m] (+ rpy [rad])
+    package_dirs: tuple[Path, ...] = ()  # extra directories for package:// URIs (first)
 
 
 @dataclass(frozen=True)
@@ -339,7 +340,7 @@ def _robot(t: Any, base: Path) -> RobotConfig:
     p = "robot"
     t = as_table(t, p)
     check_keys(t, ("urdf", "name", "gravity", "q0", "v0", "srdf", "lock_joints",
-                   "check_meshes", "effort_limit", "q0_ik"), p)
+                   "check_meshes", "effort_limit", "q0_ik", "package_dirs"), p)
     if ("urdf" in t) == ("name" in t):
         raise ConfigError(p, "give exactly one of 'urdf' (a path) or 'name' "
                              "(an example-robot-data robot)")
@@ -387,8 +388,19 @@ def _robot(t: Any, base: Path) -> RobotConfig:
         if "frame" in it:
             q0_ik["frame"] = as_str(it["frame"], join(ip, "frame"))
         q0_ik["tolerance"] = as_positive(it.get("tolerance", 1e-6), join(ip, "tolerance"))
+    pdirs = t.get("package_dirs", [])
+    if not isinstance(pdirs, list):
+        raise ConfigError(join(p, "package_dirs"), f"expected an array of directories, got "
+                          f"{pdirs!r}")
+    dirs = []
+    for i, d in enumerate(pdirs):
+        rel = as_str(d, join(join(p, "package_dirs"), i))
+        dd = (base / rel).resolve() if not Path(rel).is_absolute() else Path(rel)
+        if not dd.is_dir():
+            raise ConfigError(join(join(p, "package_dirs"), i), f"not a directory: {dd}")
+        dirs.append(dd)
     return RobotConfig(urdf, name, gravity, q0, v0, srdf, lock, check_meshes,  # type: ignore
-                       effort, q0_ik)
+                       effort, q0_ik, tuple(dirs))
 
 
 def _free_space(t: Any, p: str, default: FreeSpaceGains) -> FreeSpaceGains:

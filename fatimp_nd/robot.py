@@ -137,12 +137,21 @@ class RobotModel:
     def load(cls, urdf: str | Path | None = None, name: str | None = None,
              gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
              srdf: str | Path | None = None, lock_joints: tuple[str, ...] = (),
-             check_meshes: bool = True) -> RobotModel:
-        """A URDF by path or an example-robot-data robot by name, with joints locked."""
+             check_meshes: bool = True, package_dirs: tuple[str | Path, ...] = ()
+             ) -> RobotModel:
+        """A URDF by path or an example-robot-data robot by name, with joints locked.
+
+        ``package_dirs`` are searched for ``package://`` URIs before the default ones.
+        """
         if (urdf is None) == (name is None):
             raise RobotError("give exactly one of a URDF path or an example-robot-data name")
-        robot = (cls.from_urdf(urdf, gravity, check_meshes=check_meshes) if urdf is not None
-                 else cls.from_name(name, gravity))
+        extra = tuple(str(Path(d).resolve()) for d in package_dirs)
+        if urdf is not None:
+            dirs = (extra + default_package_dirs(Path(urdf))) if extra else ()
+            robot = cls.from_urdf(urdf, gravity, package_dirs=dirs, check_meshes=check_meshes)
+        else:
+            robot = cls.from_name(name, gravity)
+            robot.package_dirs = extra + tuple(robot.package_dirs)
         if srdf is not None:
             robot.srdf_path = Path(srdf)
         if lock_joints:

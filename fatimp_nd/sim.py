@@ -72,7 +72,8 @@ def build_robot(exp: Experiment) -> RobotModel:
     r = exp.robot
     try:
         return RobotModel.load(r.urdf, r.name, r.gravity, srdf=r.srdf,
-                               lock_joints=r.lock_joints, check_meshes=r.check_meshes)
+                               lock_joints=r.lock_joints, check_meshes=r.check_meshes,
+                               package_dirs=r.package_dirs)
     except FrameError as e:
         if e.name in r.lock_joints:
             raise ConfigError("robot.lock_joints", str(e)) from None

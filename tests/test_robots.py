@@ -192,3 +192,27 @@ def test_simulator_stops_on_non_finite_state_and_keeps_the_log():
     t_fail = float(traj.failure.split("t = ")[1].split(" s")[0])
     assert 0.05 < t_fail <= 0.0511  # checked every 10 plant steps
     assert abs(traj["t"][-1] - 0.05) < 1e-3 and np.isfinite(traj["q"][:-1]).all()
+
+
+def test_package_dirs_resolve_package_uris(tmp_path):
+    """A package://mypkg/... mesh is found through robot.package_dirs; without it, not."""
+    pkg = tmp_path / "share" / "mypkg" / "meshes"
+    pkg.mkdir(parents=True)
+    (pkg / "part.stl").write_text("solid x\nendsolid x\n")
+    robots = tmp_path / "robots"
+    robots.mkdir()
+    text = FINGER.read_text().replace(
+        "</robot>", '<link name="extra"><visual><geometry><mesh filename="package://mypkg/'
+        'meshes/part.stl"/></geometry></visual></link><joint name="ex" type="fixed">'
+        '<parent link="tip"/><child link="extra"/></joint></robot>')
+    (robots / "f.urdf").write_text(text)
+    cfg = _finger_raw()
+    cfg["robot"] = {**cfg["robot"], "urdf": str(robots / "f.urdf")}
+    with pytest.raises(RobotError, match="mesh 'package://mypkg/meshes/part.stl' not found"):
+        Simulator(from_dict(cfg))
+    cfg["robot"]["package_dirs"] = [str(tmp_path / "share")]
+    sim = Simulator(from_dict(cfg))
+    assert sim.robot.package_dirs[0] == str((tmp_path / "share").resolve())
+    cfg["robot"]["package_dirs"] = [str(tmp_path / "nope")]
+    with pytest.raises(ConfigError, match=r"robot.package_dirs\[0\]': not a directory"):
+        from_dict(cfg)
