@@ -59,8 +59,14 @@ class RobotConfig:
     urdf: Path | None = None
     name: str | None = None
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
-    q0: tuple[float, ...] | None = None
+    q0: tuple[float, ...] | str | None = None  # [rad | m], or an SRDF group_state name
     v0: tuple[float, ...] | None = None
+    srdf: Path | None = None  # reference postures (example-robot-data robots have one)
+    lock_joints: tuple[str, ...] = ()  # joints fixed at their neutral value (reduced model)
+    check_meshes: bool = True  # a missing mesh file is an error at load
+    effort_limit: tuple[float, ...] | None = None  # [N m | N] per joint; None: the URDF's
+    q0_ik: Mapping[str, Any] | None = None  # solve q0: frame position [m] (+ rpy [rad])
+    package_dirs: tuple[Path, ...] = ()  # extra directories for package:// URIs (first)
 
 
 @dataclass(frozen=True)
@@ -137,6 +143,16 @@ class TaskConfig:
     frame: str
     axes: tuple[AxisConfig, ...]
     rotation_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # world orientation [rad] at which rotation coordinates are 0; None: the start one
+    reference_rpy: tuple[float, float, float] | None = None
+
+    def reference_rotation(self):
+        """The reference orientation (3, 3) of the rotation axes, or None (start orientation)."""
+        if self.reference_rpy is None:
+            return None
+        from .task_space import rpy_matrix
+
+        return rpy_matrix(self.reference_rpy)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -175,6 +191,33 @@ class ControllerConfig:
     xddot_r: str = "filtered"  # "filtered" | "zero"
     force_derivative_cutoff: float = 300.0  # [Hz]
     options: Mapping[str, Any] = field(default_factory=dict)  # kind-specific table
+    posture: PostureConfig = field(default_factory=lambda: PostureConfig())
+    singularity: SingularityConfig = field(default_factory=lambda: SingularityConfig())
+
+
+@dataclass(frozen=True)
+class PostureConfig:
+    """Null-space posture torque tau_0 = kp (q_p - q) - kd v + nle, projected by N^T.
+
+    kp [N m/rad] and kd [N m s/rad]: one value or one per joint (nv); q: the posture
+    (nq values) or None for the start configuration q0. Used only when nv > m.
+    """
+
+    kp: tuple[float, ...] | float = 10.0
+    kd: tuple[float, ...] | float = 2.0
+    q: tuple[float, ...] | str | None = None
+
+
+@dataclass(frozen=True)
+class SingularityConfig:
+    """Damped inverse of Lambda^-1 = J M^-1 J^T near singularities.
+
+    When cond(Lambda^-1) > cond_max, Lambda = U diag(s / (s^2 + rho^2)) U^T with
+    rho^2 = damping * s_max^2 (relative damping [-]); every such step is counted.
+    """
+
+    cond_max: float = 1e6
+    damping: float = 1e-4
 
 
 @dataclass(frozen=True)
@@ -297,7 +340,8 @@ def _simulation(t: Any) -> SimulationConfig:
 def _robot(t: Any, base: Path) -> RobotConfig:
     p = "robot"
     t = as_table(t, p)
-    check_keys(t, ("urdf", "name", "gravity", "q0", "v0"), p)
+    check_keys(t, ("urdf", "name", "gravity", "q0", "v0", "srdf", "lock_joints",
+                   "check_meshes", "effort_limit", "q0_ik", "package_dirs"), p)
     if ("urdf" in t) == ("name" in t):
         raise ConfigError(p, "give exactly one of 'urdf' (a path) or 'name' "
                              "(an example-robot-data robot)")
@@ -313,9 +357,51 @@ def _robot(t: Any, base: Path) -> RobotConfig:
             raise ConfigError(join(p, "urdf"), f"file not found: {urdf}{listing}")
     name = as_str(t["name"], join(p, "name")) if "name" in t else None
     gravity = as_float_list(t.get("gravity", (0.0, 0.0, -9.81)), join(p, "gravity"), 3)
-    q0 = as_float_list(t["q0"], join(p, "q0")) if "q0" in t else None
+    q0: Any = None
+    if "q0" in t:
+        q0 = (as_str(t["q0"], join(p, "q0")) if isinstance(t["q0"], str)
+              else as_float_list(t["q0"], join(p, "q0")))
     v0 = as_float_list(t["v0"], join(p, "v0")) if "v0" in t else None
-    return RobotConfig(urdf, name, gravity, q0, v0)  # type: ignore[arg-type]
+    srdf = None
+    if "srdf" in t:
+        rel = as_str(t["srdf"], join(p, "srdf"))
+        srdf = (base / rel).resolve() if not Path(rel).is_absolute() else Path(rel)
+        if not srdf.is_file():
+            raise ConfigError(join(p, "srdf"), f"file not found: {srdf}")
+    lock = t.get("lock_joints", [])
+    if not isinstance(lock, list):
+        raise ConfigError(join(p, "lock_joints"), f"expected an array of joint names, got {lock!r}")
+    lock = tuple(as_str(x, join(join(p, "lock_joints"), i)) for i, x in enumerate(lock))
+    check_meshes = as_bool(t.get("check_meshes", True), join(p, "check_meshes"))
+    effort = None
+    if "effort_limit" in t:
+        effort = as_float_list(t["effort_limit"], join(p, "effort_limit"))
+        for i, x in enumerate(effort):
+            as_positive(x, join(join(p, "effort_limit"), i))
+    q0_ik = None
+    if "q0_ik" in t:
+        ip = join(p, "q0_ik")
+        it = as_table(t["q0_ik"], ip)
+        check_keys(it, ("position", "rpy", "frame", "tolerance"), ip, required=("position",))
+        q0_ik = {"position": as_float_list(it["position"], join(ip, "position"), 3)}
+        if "rpy" in it:
+            q0_ik["rpy"] = as_float_list(it["rpy"], join(ip, "rpy"), 3)
+        if "frame" in it:
+            q0_ik["frame"] = as_str(it["frame"], join(ip, "frame"))
+        q0_ik["tolerance"] = as_positive(it.get("tolerance", 1e-6), join(ip, "tolerance"))
+    pdirs = t.get("package_dirs", [])
+    if not isinstance(pdirs, list):
+        raise ConfigError(join(p, "package_dirs"), f"expected an array of directories, got "
+                          f"{pdirs!r}")
+    dirs = []
+    for i, d in enumerate(pdirs):
+        rel = as_str(d, join(join(p, "package_dirs"), i))
+        dd = (base / rel).resolve() if not Path(rel).is_absolute() else Path(rel)
+        if not dd.is_dir():
+            raise ConfigError(join(join(p, "package_dirs"), i), f"not a directory: {dd}")
+        dirs.append(dd)
+    return RobotConfig(urdf, name, gravity, q0, v0, srdf, lock, check_meshes,  # type: ignore
+                       effort, q0_ik, tuple(dirs))
 
 
 def _free_space(t: Any, p: str, default: FreeSpaceGains) -> FreeSpaceGains:
@@ -372,7 +458,8 @@ def _fat(t: Any, p: str, default: FatConfig | None = None) -> FatConfig:
 def _task(t: Any, axes_t: Any, fat_default: FatConfig) -> TaskConfig:
     p = "task"
     t = as_table(t, p)
-    check_keys(t, ("frame", "axes", "rotation_rpy", "free_space"), p, required=("frame", "axes"))
+    check_keys(t, ("frame", "axes", "rotation_rpy", "reference_rpy", "free_space"), p,
+               required=("frame", "axes"))
     frame = as_str(t["frame"], join(p, "frame"))
     names = t["axes"]
     if not isinstance(names, list) or not names:
@@ -387,7 +474,10 @@ def _task(t: Any, axes_t: Any, fat_default: FatConfig) -> TaskConfig:
     axes_t = as_table(axes_t, "axes")
     check_keys(axes_t, names, "axes")
     axes = tuple(_axis(a, axes_t.get(a, {}), fs_default, fat_default) for a in names)
-    return TaskConfig(frame=frame, axes=axes, rotation_rpy=rpy)  # type: ignore[arg-type]
+    ref = (as_float_list(t["reference_rpy"], join(p, "reference_rpy"), 3)
+           if "reference_rpy" in t else None)
+    return TaskConfig(frame=frame, axes=axes, rotation_rpy=rpy,  # type: ignore[arg-type]
+                      reference_rpy=ref)  # type: ignore[arg-type]
 
 
 def _axis(name: str, t: Any, fs_default: FreeSpaceGains, fat_default: FatConfig) -> AxisConfig:
@@ -481,8 +571,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
     kinds = CONTROLLER_KINDS
     kind = as_str(t.get("kind", "fat"), join(p, "kind"), kinds)
     allowed = ["kind", "mode", "K", "K1", "K2", "K3", "delta_z", "auto_margin", "auto_radius",
-               "xddot_r",
-               "force_derivative_cutoff", *kinds]
+               "xddot_r", "force_derivative_cutoff", "posture", "singularity", *kinds]
     check_keys(t, allowed, p)
     d = ControllerConfig()
     for k in kinds:
@@ -506,6 +595,40 @@ def _controller(t: Any, m: int) -> ControllerConfig:
             t.get("force_derivative_cutoff", d.force_derivative_cutoff),
             join(p, "force_derivative_cutoff")),
         options=dict(options),
+        posture=_posture(t.get("posture", {}), join(p, "posture")),
+        singularity=_singularity(t.get("singularity", {}), join(p, "singularity")),
+    )
+
+
+def _per_joint(v: Any, p: str) -> tuple[float, ...] | float:
+    if isinstance(v, list):
+        vals = as_float_list(v, p)
+        for i, x in enumerate(vals):
+            as_nonneg(x, join(p, i))
+        return vals
+    return as_nonneg(v, p)
+
+
+def _posture(t: Any, p: str) -> PostureConfig:
+    t = as_table(t, p)
+    check_keys(t, ("kp", "kd", "q"), p)
+    d = PostureConfig()
+    q: Any = None
+    if "q" in t:
+        q = (as_str(t["q"], join(p, "q")) if isinstance(t["q"], str)
+             else as_float_list(t["q"], join(p, "q")))
+    return PostureConfig(_per_joint(t.get("kp", d.kp), join(p, "kp")),
+                         _per_joint(t.get("kd", d.kd), join(p, "kd")), q)
+
+
+def _singularity(t: Any, p: str) -> SingularityConfig:
+    t = as_table(t, p)
+    check_keys(t, ("cond_max", "damping"), p)
+    d = SingularityConfig()
+    return SingularityConfig(
+        cond_max=as_float(t.get("cond_max", d.cond_max), join(p, "cond_max"), min=1.0,
+                          min_open=True),
+        damping=as_positive(t.get("damping", d.damping), join(p, "damping")),
     )
 
 

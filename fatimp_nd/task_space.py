@@ -4,7 +4,14 @@ Axes are any subset of ``x y z rx ry rz``. Translation coordinates are the
 frame origin in the task frame [m]. Rotation coordinates are the SO(3) log of
 the orientation relative to a reference orientation, expressed in the task
 frame [rad] (zero at the reference), so an orientation error is a log-map
-error, never an Euler-angle difference.
+error, never an Euler-angle difference:
+
+    r = log3(R R_ref^T)  (world),   rdot = Jl^-1(r) omega,
+    Jl^-1(r) = I - [r]/2 + c(theta) [r]^2,  c = 1/theta^2 - (1 + cos theta)/(2 theta sin theta)
+
+with omega the world angular velocity, so the rotation rows of J are
+``Jl^-1(r) J_omega`` and their Jdot v carries ``(d/dt Jl^-1) omega``: x, xdot, J
+and Jdot v are exact derivatives of one another everywhere (|theta| < pi).
 
 All quantities come from one ``pin.computeAllTerms`` call: M, nle, g, the joint
 Jacobians and, because that call runs the kinematics with zero joint
@@ -12,6 +19,8 @@ acceleration, the frame's classical acceleration, which is exactly Jdot v.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pinocchio as pin
@@ -87,6 +96,14 @@ class TaskSpace:
         self._Rsel_lin = np.ascontiguousarray(self.R.T[lin_idx])  # (k, 3)
         self._all_lin = not self.has_rotation
         self._Rsel = self._Rsel_lin if self._all_lin else None
+        # rotation axes: r = log3(R R_ref^T) and the log-map Jacobian
+        self.r = np.zeros(3)  # (3,) world [rad]
+        self._A = np.zeros((self.m, 6))  # (m, 6) S blockdiag(I, Jl^-1)
+        self._T = np.eye(6)
+        self._dJw = np.zeros(6)  # (6,) (d/dt Jl^-1) omega in the rotation rows
+        self._tmp = np.zeros(self.m)
+        self._x6 = np.zeros(6)
+        self._w6 = np.zeros(6)
 
     # ----------------------------------------------------------------- update
     def update(self, q: np.ndarray, v: np.ndarray) -> pin.Data:
@@ -118,33 +135,101 @@ class TaskSpace:
         model, data, fid = self.model, self.data, self.fid
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacement(model, data, fid)
-        self.S.dot(pin.getFrameJacobian(model, data, fid, _LWA), out=self.J)
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
+        if self._all_lin:
+            self.S.dot(J6, out=self.J)
+            self.J.dot(v, out=self.xdot)
+            self._coords(data.oMf[fid])
+            return data
+        J6.dot(v, out=self._w6)  # world-aligned frame velocity (6,)
+        self._rotation_terms(data.oMf[fid], self._w6)
+        self._A.dot(J6, out=self.J)
         self.J.dot(v, out=self.xdot)
-        self._coords(data.oMf[fid])
         return data
 
     def _fill(self, data: pin.Data) -> None:
         model, fid = self.model, self.fid
-        S = self.S
-        S.dot(pin.getFrameJacobian(model, data, fid, _LWA), out=self.J)  # (m, nv)
-        S.dot(pin.getFrameVelocity(model, data, fid, _LWA).vector, out=self.xdot)
-        S.dot(pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector, out=self.Jdv)
-        self._coords(data.oMf[fid])
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
+        vel = pin.getFrameVelocity(model, data, fid, _LWA).vector  # (6,)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector  # (6,)
+        if self._all_lin:
+            S = self.S
+            S.dot(J6, out=self.J)  # (m, nv)
+            S.dot(vel, out=self.xdot)
+            S.dot(acc, out=self.Jdv)
+            self._coords(data.oMf[fid])
+            return
+        self._rotation_terms(data.oMf[fid], vel)
+        A = self._A
+        A.dot(J6, out=self.J)
+        A.dot(vel, out=self.xdot)
+        A.dot(acc, out=self.Jdv)
+        self.S.dot(self._dJw, out=self._tmp)
+        self.Jdv += self._tmp
 
     def _coords(self, oMf: pin.SE3) -> None:
+        """Translation-only tasks: x = R^T p on the selected rows."""
         pos = self.position
         pos[:] = oMf.translation
-        if self._all_lin:
-            self._Rsel.dot(pos, out=self.x)
-            return
-        if self.lin_rows.size:
-            self.x[self.lin_rows] = self._Rsel_lin @ pos
-        if self.has_rotation:
-            self.rotation[:] = oMf.rotation
-            if self.R_ref is None:
-                self.R_ref = self.rotation.copy()
-            err = pin.log3(self.rotation @ self.R_ref.T)  # world frame, (3,)
-            self.x[self.rot_rows] = (self.R.T @ err)[self.idx[self.rot_rows] - 3]
+        self._Rsel.dot(pos, out=self.x)
+
+    def _rotation_terms(self, oMf: pin.SE3, vel: np.ndarray) -> None:
+        """Fill x (translation and log-map rows), A = S blockdiag(I, Jl^-1), (d/dt Jl^-1) w."""
+        self.position[:] = oMf.translation
+        self.rotation[:] = oMf.rotation
+        if self.R_ref is None:
+            self.R_ref = self.rotation.copy()
+        r = self.r
+        r[:] = pin.log3(self.rotation @ self.R_ref.T)  # (3,) world
+        self._log_jacobian(r, vel[3:])
+        self.S.dot(self._T, out=self._A)
+        x6 = self._x6
+        x6[:3] = self.position
+        x6[3:] = r
+        self.S.dot(x6, out=self.x)
+
+    def _log_jacobian(self, r: np.ndarray, w: np.ndarray) -> None:
+        """Fill ``_T[3:, 3:] = Jl^-1(r)`` and ``_dJw[3:] = (d/dt Jl^-1(r)) w`` (scalar math)."""
+        r0, r1, r2 = r.tolist()
+        w0, w1, w2 = w.tolist()
+        th2 = r0 * r0 + r1 * r1 + r2 * r2
+        if th2 < 1e-6:  # series: c = 1/12 + th^2/720, c'/th = 1/360
+            c = 1.0 / 12.0 + th2 / 720.0
+            dc_over_th = 1.0 / 360.0
+        else:
+            th = math.sqrt(th2)
+            h = 0.5 * th
+            cot = math.cos(h) / math.sin(h)
+            csc2 = 1.0 + cot * cot
+            c = 1.0 / th2 - cot / (2.0 * th)
+            dc = -2.0 / (th2 * th) + csc2 / (4.0 * th) + cot / (2.0 * th2)
+            dc_over_th = dc / th
+        # Jl^-1 = I - [r]/2 + c [r]^2,  [r]^2 = r r^T - th^2 I  (Python floats: no numpy
+        # scalars in this arithmetic)
+        t00 = 1.0 + c * (r0 * r0 - th2)
+        t11 = 1.0 + c * (r1 * r1 - th2)
+        t22 = 1.0 + c * (r2 * r2 - th2)
+        c01, c02, c12 = c * r0 * r1, c * r0 * r2, c * r1 * r2
+        t01, t10 = 0.5 * r2 + c01, -0.5 * r2 + c01
+        t02, t20 = -0.5 * r1 + c02, 0.5 * r1 + c02
+        t12, t21 = 0.5 * r0 + c12, -0.5 * r0 + c12
+        T = self._T
+        T[3:, 3:] = ((t00, t01, t02), (t10, t11, t12), (t20, t21, t22))
+        # rdot = Jl^-1 w
+        d0 = t00 * w0 + t01 * w1 + t02 * w2
+        d1 = t10 * w0 + t11 * w1 + t12 * w2
+        d2 = t20 * w0 + t21 * w1 + t22 * w2
+        # (d/dt Jl^-1) w = -rdot x w / 2 + c' thdot r x (r x w)
+        #                  + c (rdot x (r x w) + r x (rdot x w))
+        rw0, rw1, rw2 = r1 * w2 - r2 * w1, r2 * w0 - r0 * w2, r0 * w1 - r1 * w0  # r x w
+        dw0, dw1, dw2 = d1 * w2 - d2 * w1, d2 * w0 - d0 * w2, d0 * w1 - d1 * w0  # rdot x w
+        rrw0, rrw1, rrw2 = r1 * rw2 - r2 * rw1, r2 * rw0 - r0 * rw2, r0 * rw1 - r1 * rw0
+        drw0, drw1, drw2 = d1 * rw2 - d2 * rw1, d2 * rw0 - d0 * rw2, d0 * rw1 - d1 * rw0
+        rdw0, rdw1, rdw2 = r1 * dw2 - r2 * dw1, r2 * dw0 - r0 * dw2, r0 * dw1 - r1 * dw0
+        k = dc_over_th * (r0 * d0 + r1 * d1 + r2 * d2)  # c' thdot = (c'/th)(r . rdot)
+        self._dJw[3:] = (-0.5 * dw0 + k * rrw0 + c * (drw0 + rdw0),
+                         -0.5 * dw1 + k * rrw1 + c * (drw1 + rdw1),
+                         -0.5 * dw2 + k * rrw2 + c * (drw2 + rdw2))
 
     # ----------------------------------------------------------------- helpers
     def task_to_world_force(self, f: np.ndarray) -> np.ndarray:

@@ -17,6 +17,7 @@ import umsgpack
 
 from fatimp_nd.cli import main
 from fatimp_nd.config import load
+from fatimp_nd.exceptions import RobotError
 from fatimp_nd.replay import build_scene, frame_indices, load_run, replay_run
 from fatimp_nd.results import Trajectory
 from fatimp_nd.runner import run_experiment
@@ -65,9 +66,12 @@ def finger_html(finger_run, tmp_path_factory) -> Path:
     return html
 
 
-def short_finger_run(out: Path, urdf: Path | None = None, duration: float = 0.01) -> Path:
+def short_finger_run(out: Path, urdf: Path | None = None, duration: float = 0.01,
+                     check_meshes: bool = True) -> Path:
     """A 10 ms finger run (optionally on another URDF) into out."""
     text = FINGER.read_text()
+    if not check_meshes:  # the simulation itself does not need meshes
+        text = text.replace("[robot]\n", "[robot]\ncheck_meshes = false\n", 1)
     text = text.replace("duration = 1.0 ", f"duration = {duration} ")
     text = text.replace("window_start = 0.5", "window_start = 0.0")
     text = text.replace('urdf = "../urdf/finger2dof.urdf"',
@@ -338,7 +342,9 @@ def test_error_mesh_not_found(tmp_path, capsys):
                         '      <material name="skin_dark"/>', 1)
     assert "meshes/distal.stl" in text
     urdf.write_text(text)
-    run = short_finger_run(tmp_path / "run", urdf)
+    with pytest.raises(RobotError, match="mesh 'meshes/distal.stl' not found"):
+        short_finger_run(tmp_path / "run0", urdf)  # checked when the robot loads
+    run = short_finger_run(tmp_path / "run", urdf, check_meshes=False)
     msg = _one_line_error(capsys, ["replay", str(run), "--html", str(tmp_path / "x.html")])
     assert "distal.stl" in msg and str(urdf) in msg
 
