@@ -5,8 +5,9 @@ the same run; ratios are what to compare across machines. Medians over repeats.
 
     python benchmarks/bench_step.py [--repeats 15] [--calls 2000] [CONFIG ...]
 
-Default configs: configs/finger_case1.toml. Goal (issue 2): one simulated step
-(controller + plant) <= 8x the floor.
+Default configs: the finger (case 1), the Panda wipe and the UR5 polish. Goal: one
+simulated step (controller + plant) <= 8x the floor. ``benchmarks/bench_arms.py``
+breaks the arms' control step into its parts.
 """
 
 from __future__ import annotations
@@ -106,7 +107,9 @@ def bench(path: Path, calls: int, repeats: int) -> dict[str, float]:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("configs", nargs="*", default=[str(ROOT / "configs" / "finger_case1.toml")])
+    p.add_argument("configs", nargs="*", default=[
+        str(ROOT / "configs" / n) for n in ("finger_case1.toml", "panda_wipe.toml",
+                                            "ur5_polish.toml", "panda_wipe_1khz.toml")])
     p.add_argument("--repeats", type=int, default=15)
     p.add_argument("--calls", type=int, default=2000)
     a = p.parse_args(argv)
