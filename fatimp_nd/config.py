@@ -260,11 +260,15 @@ def from_dict(raw: Mapping[str, Any], source: Path | None = None) -> Experiment:
     metrics = _metrics(raw.get("metrics", {}), sim.duration)
     if not any(a.is_force for a in task.axes) and "contact" in raw:
         pass  # a pure motion task may still carry a [contact] table; it is unused
-    return Experiment(
+    exp = Experiment(
         name=name, description=description, source=source, simulation=sim, robot=robot,
         task=task, contact=contact, controller=controller, sensor=sensor, metrics=metrics,
         raw=raw,
     )
+    from .controllers import validate_options
+
+    validate_options(exp)  # kind-specific [controller.<kind>] options, e.g. Jung's bound
+    return exp
 
 
 def _simulation(t: Any) -> SimulationConfig:

@@ -1,0 +1,228 @@
+"""Shared pieces of the baseline controllers: the impedance target and option parsing.
+
+Every baseline is a :class:`~fatimp_nd.control.TaskController` whose force axes,
+in the contact phase, follow one target impedance (per force axis, SI units)
+
+    m (xddot - xddot_r) + b (xdot - xdot_r) + k (x - x_r) = -(f - f_ref)        (B1)
+
+with f the measured force, and a baseline-specific reference position x_r(t)
+[m] (with xdot_r, xddot_r), reference force f_ref(t) [N] and, for Lee & Buss,
+a time-varying stiffness k(t). (B1) is turned into the velocity reference the
+inner law needs (Z = xdot - xdot_ref -> 0, eq. 27) in the form of eq. (24)/(32):
+
+- ``m = 0`` (first order, the structure of the paper's eq. 1):
+  ``xdot_ref = xdot_r - (k e + f - f_ref) / b``, e = x - x_r, and
+  ``xddot_ref = xddot_r - (k edot + kdot e + fdot - fdot_ref) / b`` (fdot: the
+  controller's filtered force derivative);
+- ``m > 0``: ``Z = edot + lambda e + xi`` with lambda = b / m and
+  ``xi' = (k e + f - f_ref) / m``, so Z = 0 is exactly (B1) for any k(t);
+  ``xdot_ref = xdot_r - lambda e - xi``, ``xddot_ref = xddot_r - lambda edot - xi'``,
+  and xi starts at contact so that Z = 0 there (bumpless).
+
+See ``docs/baselines.md`` for each law, its source and its limits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ConfigError
+from ..impedance import ContactReference
+from ..validate import as_float, as_str, check_keys, join
+
+
+class ImpedanceReference(ContactReference):
+    """Target (B1) on the n force axes; subclasses supply x_r, f_ref and k(t).
+
+    Args:
+        m: target inertia [kg] (0: first-order target), one value for every axis.
+        b: (n,) target damping [N s/m] > 0.
+        k: (n,) target stiffness [N/m] >= 0 (initial value when it adapts).
+        threshold: force [N] above which an axis counts as touching (estimators).
+    """
+
+    #: diagnostics logged by every baseline (subclasses append theirs)
+    base_diagnostics: tuple[str, ...] = ("x_r", "f_ref", "k_target")
+    extra_diagnostics: tuple[str, ...] = ()
+
+    def __init__(self, m: float, b, k, threshold: float = 0.5):
+        self.diagnostics = self.base_diagnostics + self.extra_diagnostics
+        b = np.asarray(b, float)
+        super().__init__(b.size)
+        n = self.n
+        self.m = float(m)
+        self.b = b.copy()
+        self.k0 = np.asarray(k, float).copy()
+        self.k = self.k0.copy()  # (n,) [N/m] current target stiffness
+        self.kdot = np.zeros(n)  # (n,) [N/(m s)]
+        self.threshold = threshold
+        self.x_r = np.zeros(n)  # (n,) [m]
+        self.xd_r = np.zeros(n)  # (n,) [m/s]
+        self.xdd_r = np.zeros(n)  # (n,) [m/s^2]
+        self.f_ref = np.zeros(n)  # (n,) [N]
+        self.fd_ref = np.zeros(n)  # (n,) [N/s]
+        self.xi = np.zeros(n)  # (n,) [m/s] filter state (m > 0)
+        self.xi_dot = np.zeros(n)
+        self.started = np.zeros(n, dtype=bool)
+        self._e = np.zeros(n)
+        self._ed = np.zeros(n)
+        self._t = np.zeros(n)
+
+    # ------------------------------------------------------------ subclass hooks
+    def begin(self, k: int, x: float, xdot: float, f: float) -> None:
+        """Axis k enters contact now (initialise adaptive states)."""
+
+    def reference(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, dt) -> None:
+        """Fill x_r, xd_r, xdd_r, f_ref, fd_ref (and k, kdot when adapted) for this step."""
+
+    def adapt(self, t, x, xdot, f, fdot, fd, fd_d, active, dt) -> None:
+        """Advance the adaptive states by dt (only axes in ``active``)."""
+
+    def fill_diagnostics(self) -> None:
+        """Copy the subclass' own diagnostics into ``diag``."""
+
+    # ------------------------------------------------------------ the target
+    def reset(self) -> None:
+        """Back to the state before contact."""
+        self.k[:] = self.k0
+        self.kdot[:] = 0.0
+        self.xi[:] = 0.0
+        self.xi_dot[:] = 0.0
+        self.started[:] = False
+
+    def step(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, in_contact, feedforward, dt):
+        """Realise (B1); see :class:`~fatimp_nd.impedance.ContactReference`."""
+        new = in_contact & ~self.started
+        if new.any():
+            for k in np.flatnonzero(new):
+                self.begin(int(k), float(x[k]), float(xdot[k]), float(f[k]))
+        self.reference(t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, dt)
+        e, ed, tmp = self._e, self._ed, self._t
+        np.subtract(x, self.x_r, out=e)
+        np.subtract(xdot, self.xd_r, out=ed)
+        # tmp = k e + f - f_ref
+        np.multiply(self.k, e, out=tmp)
+        tmp += f
+        tmp -= self.f_ref
+        if self.m == 0.0:
+            np.divide(tmp, self.b, out=self.xdot_r)
+            np.subtract(self.xd_r, self.xdot_r, out=self.xdot_r)
+            if feedforward:
+                # xddot_ref = xdd_r - (k edot + kdot e + fdot - fdot_ref) / b
+                self.xddot_r[:] = self.xdd_r - (self.k * ed + self.kdot * e + fdot
+                                                - self.fd_ref) / self.b
+            else:
+                self.xddot_r[:] = 0.0
+        else:
+            lam = self.b / self.m  # (n,) [1/s]
+            if new.any():
+                # Z = 0 at the first contact step: xi = xd_r - lam e - xdot
+                self.xi[new] = (self.xd_r - lam * e - xdot)[new]
+            np.divide(tmp, self.m, out=self.xi_dot)
+            self.xdot_r[:] = self.xd_r - lam * e - self.xi
+            if feedforward:
+                self.xddot_r[:] = self.xdd_r - lam * ed - self.xi_dot
+            else:
+                self.xddot_r[:] = 0.0
+            self.xi += (self.xi_dot * dt) * in_contact
+        self.started |= in_contact
+        self.adapt(t, x, xdot, f, fdot, fd, fd_d, in_contact, dt)
+        d = self.diag
+        d["x_r"][:] = self.x_r
+        d["f_ref"][:] = self.f_ref
+        d["k_target"][:] = self.k
+        self.fill_diagnostics()
+
+
+# -------------------------------------------------------------------- options
+@dataclass(frozen=True)
+class OptionSpec:
+    """One option of a ``[controller.<kind>]`` table.
+
+    Attributes:
+        name: the key.
+        doc: one line, with the unit.
+        default: value, or a callable ``default(exp, axis) -> value`` (per force axis),
+            or None (derived in the factory).
+        check: validator ``check(value, path) -> value``.
+    """
+
+    name: str
+    doc: str
+    default: Any
+    check: Callable[[Any, str], Any]
+
+
+def number(min: float | None = None, max: float | None = None, min_open: bool = False,
+           max_open: bool = False) -> Callable[[Any, str], float]:
+    """A validator for a finite number in a range."""
+    def _check(v: Any, path: str) -> float:
+        return as_float(v, path, min=min, max=max, min_open=min_open, max_open=max_open)
+    return _check
+
+
+def choice(*choices: str) -> Callable[[Any, str], str]:
+    """A validator for one string out of ``choices``."""
+    def _check(v: Any, path: str) -> str:
+        return as_str(v, path, choices)
+    return _check
+
+
+def parse_options(kind: str, specs: tuple[OptionSpec, ...], options: Mapping[str, Any]
+                  ) -> dict[str, Any]:
+    """Validate a ``[controller.<kind>]`` table; unknown keys and bad values are ConfigError.
+
+    Returns the given values (validated) by name; missing keys are absent (the
+    factory fills their defaults, which may depend on the axis' contact gains).
+    """
+    p = f"controller.{kind}"
+    check_keys(options, [s.name for s in specs], p)
+    out = {}
+    for s in specs:
+        if s.name in options:
+            out[s.name] = s.check(options[s.name], join(p, s.name))
+    return out
+
+
+def axis_value(opts: Mapping[str, Any], name: str, default: np.ndarray) -> np.ndarray:
+    """The option as a per-axis array, or ``default`` (n,) when it is not given."""
+    if name in opts:
+        return np.full(default.shape, float(opts[name]))
+    return default
+
+
+def contact_gains(exp) -> dict[str, np.ndarray]:
+    """The force axes' contact gains and estimates as arrays (n,), plus K = k_d / k_f.
+
+    Keys: b_d, k_d, k_f, xe, ke, b (= b_d / k_f [N s/m]), K (= k_d / k_f [N/m]).
+    k_f = 0 is rejected here: the baselines divide by it.
+    """
+    axes = exp.force_axes
+    for a in axes:
+        if a.contact.k_f <= 0.0:
+            raise ConfigError(f"axes.{a.name}.contact.k_f", "must be > 0 for the baseline "
+                              f"controllers (got {a.contact.k_f}); they use b = b_d / k_f and "
+                              "K = k_d / k_f")
+    c = [a.contact for a in axes]
+    g = {
+        "b_d": np.array([x.b_d for x in c]), "k_d": np.array([x.k_d for x in c]),
+        "k_f": np.array([x.k_f for x in c]), "xe": np.array([x.xe_estimate for x in c]),
+        "ke": np.array([x.ke_estimate for x in c]),
+    }
+    g["b"] = g["b_d"] / g["k_f"]
+    g["K"] = g["k_d"] / g["k_f"]
+    return g
+
+
+def spec_table(specs: tuple[OptionSpec, ...]) -> str:
+    """Markdown rows ``| key | default | meaning |`` (for the docs)."""
+    rows = []
+    for s in specs:
+        d = "derived" if s.default is None or callable(s.default) else repr(s.default)
+        rows.append(f"| `{s.name}` | {d} | {s.doc} |")
+    return "\n".join(rows)
+

@@ -1,0 +1,81 @@
+"""``impedance``: classic position-based impedance with fixed environment estimates.
+
+Target (B1) of :mod:`~fatimp_nd.controllers.base` with the reference chosen so
+that the force is f_d when the estimates x_e', k_e' are right:
+
+- ``form = "position"`` (Seraji & Colbaugh 1997, their eq. for the reference):
+  ``x_r = x_e' + f_d (1/K + 1/k_e')``, f_ref = 0, i.e.
+  ``m e'' + b e' + K e = -f`` with e = x - x_r;
+- ``form = "force_error"``: ``x_r = x_e' + f_d / k_e'``, f_ref = f_d, i.e.
+  ``m e'' + b e' + K e = -(f - f_d)``. With m = 0 this is exactly the FAT target
+  (eq. 1) with adaptation switched off.
+
+Steady state on a static spring (f = k_e (x - x_e)), both forms:
+``f_d - f_ss = [f_d (1/k_e - 1/k_e') - (x_e' - x_e)] / (1/K + 1/k_e)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control import TaskController
+from .base import ImpedanceReference, OptionSpec, axis_value, choice, contact_gains, number
+from .base import parse_options as _parse
+
+KIND = "impedance"
+SPECS = (
+    OptionSpec("form", "\"position\" (x_r = x_e' + f_d (1/K + 1/k_e'), f_ref = 0) or "
+               "\"force_error\" (x_r = x_e' + f_d / k_e', f_ref = f_d)", "position",
+               choice("position", "force_error")),
+    OptionSpec("m", "target inertia [kg]; 0 = first-order target like eq. (1)", 0.0,
+               number(min=0.0)),
+    OptionSpec("b", "target damping [N s/m]; default b_d / k_f of the axis' contact gains",
+               None, number(min=0.0, min_open=True)),
+    OptionSpec("k", "target stiffness K [N/m]; default k_d / k_f", None,
+               number(min=0.0, min_open=True)),
+)
+
+
+class FixedImpedance(ImpedanceReference):
+    """Target (B1) with the fixed-estimate reference of :mod:`.impedance`.
+
+    Args:
+        m: target inertia [kg]; b, k: (n,) damping [N s/m], stiffness [N/m].
+        xe_est, ke_est: (n,) estimates x_e' [m], k_e' [N/m].
+        form: "position" or "force_error".
+    """
+
+    def __init__(self, m, b, k, xe_est, ke_est, form: str = "position", threshold=0.5):
+        super().__init__(m, b, k, threshold)
+        self.xe = np.asarray(xe_est, float)
+        self.inv_ke = 1.0 / np.asarray(ke_est, float)
+        self.form = form
+        # x_r = x_e' + c f_d, with c = 1/K + 1/k_e' (position) or 1/k_e' (force_error)
+        self.c = self.inv_ke + (1.0 / self.k0 if form == "position" else 0.0)
+
+    def reference(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, dt):
+        """x_r = x_e' + c f_d and its derivatives; f_ref = f_d for form force_error."""
+        np.multiply(self.c, fd, out=self.x_r)
+        self.x_r += self.xe
+        np.multiply(self.c, fd_d, out=self.xd_r)
+        np.multiply(self.c, fd_dd, out=self.xdd_r)
+        if self.form == "force_error":
+            self.f_ref[:] = fd
+            self.fd_ref[:] = fd_d
+
+
+def options(exp) -> dict:
+    """Validated options with per-axis defaults filled in."""
+    o = _parse(KIND, SPECS, exp.controller.options)
+    g = contact_gains(exp)
+    return {"form": o.get("form", "position"), "m": o.get("m", 0.0),
+            "b": axis_value(o, "b", g["b"]), "k": axis_value(o, "k", g["K"]),
+            "xe": g["xe"], "ke": g["ke"]}
+
+
+def build(exp, robot) -> TaskController:
+    """The ``impedance`` controller."""
+    o = options(exp)
+    ref = FixedImpedance(o["m"], o["b"], o["k"], o["xe"], o["ke"], o["form"],
+                         exp.contact.threshold)
+    return TaskController(exp, robot, contact_reference=ref)

@@ -1,0 +1,119 @@
+"""``jung``: adaptive force tracking with zero target stiffness (Jung, Hsia & Bonitz 2004).
+
+In contact the target stiffness is zero and an adaptive velocity offset rho
+compensates the unknown, possibly moving, surface (B1 with k = 0, x_r = x_e',
+f_ref = f_d + b rho):
+
+    m e'' + b (e' - rho) = f_d - f,         e = x - x_e'
+    rho(t) = rho(t - T) + sigma (f_d - f)(t - T) / b
+
+with T the control period. rho(0) = 0 at contact. Without adaptation
+(sigma = 0) a surface moving at constant speed v leaves the error
+``f_d - f = b v``; with it rho -> v and the error -> 0.
+
+Stability (Jung et al.'s discrete bound, checked at load): ``0 <= sigma < b T / (m + b T)``.
+The continuous-time Routh bound of the loop with a spring k_e,
+``m s^3 + b s^2 + k_e s + sigma k_e / T``, is ``sigma < b T / m`` (independent of k_e);
+the two agree to O(bT/m).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control import TaskController
+from ..exceptions import ConfigError
+from .base import ImpedanceReference, OptionSpec, contact_gains, number
+from .base import parse_options as _parse
+
+KIND = "jung"
+SPECS = (
+    OptionSpec("m", "target inertia m [kg]; default k_e' / frequency^2", None,
+               number(min=0.0, min_open=True)),
+    OptionSpec("b", "target damping b [N s/m]; default 2 zeta sqrt(m k_e')", None,
+               number(min=0.0, min_open=True)),
+    OptionSpec("frequency", "contact natural frequency sqrt(k_e'/m) [rad/s] the default m "
+               "is chosen for", 300.0, number(min=0.0, min_open=True)),
+    OptionSpec("zeta", "damping ratio at k_e' the default b is chosen for [-]", 1.0,
+               number(min=0.0, min_open=True)),
+    OptionSpec("sigma", "adaptation gain sigma [-], 0 <= sigma < b T / (m + b T); "
+               "default: sigma_fraction times the bound", None, number(min=0.0)),
+    OptionSpec("sigma_fraction", "default sigma as a fraction of its bound [-]", 0.5,
+               number(min=0.0, max=1.0, max_open=True)),
+)
+
+
+class JungReference(ImpedanceReference):
+    """Zero-stiffness target with the adaptive offset rho (n axes).
+
+    Args:
+        m: target inertia [kg]; b: (n,) damping [N s/m]; sigma: (n,) gain [-].
+        xe_est: (n,) x_e' [m]; period: T [s], the update period (control period).
+    """
+
+    extra_diagnostics = ("rho",)
+
+    def __init__(self, m, b, sigma, xe_est, period: float, threshold=0.5):
+        super().__init__(m, b, np.zeros(np.size(b)), threshold)
+        self.sigma = np.asarray(sigma, float)
+        self.xe = np.asarray(xe_est, float)
+        self.T = float(period)
+        self.rho = np.zeros(self.n)  # (n,) [m/s]
+
+    def reset(self):
+        """rho = 0."""
+        super().reset()
+        self.rho[:] = 0.0
+
+    def begin(self, k, x, xdot, f):
+        """rho = 0 when contact begins."""
+        self.rho[k] = 0.0
+
+    def reference(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, dt):
+        """x_r = x_e', f_ref = f_d + b rho."""
+        self.x_r[:] = self.xe
+        self.f_ref[:] = fd + self.b * self.rho
+        self.fd_ref[:] = fd_d
+
+    def adapt(self, t, x, xdot, f, fdot, fd, fd_d, active, dt):
+        """rho(t + T) = rho(t) + sigma (f_d - f)(t) / b (the previous error at the next step)."""
+        self.rho += (self.sigma * (fd - f) / self.b) * active
+
+    def fill_diagnostics(self):
+        """Log rho."""
+        self.diag["rho"][:] = self.rho
+
+
+def sigma_bound(m: float, b, T: float):
+    """Jung et al.'s bound b T / (m + b T) [-]."""
+    b = np.asarray(b, float)
+    return b * T / (m + b * T)
+
+
+def options(exp) -> dict:
+    """Validated options (per-axis defaults filled in); checks the sigma bound."""
+    o = _parse(KIND, SPECS, exp.controller.options)
+    g = contact_gains(exp)
+    w = o.get("frequency", 300.0)
+    zeta = o.get("zeta", 1.0)
+    m = o["m"] if "m" in o else float(np.min(g["ke"])) / w**2
+    b = np.full(g["ke"].shape, o["b"]) if "b" in o else 2.0 * zeta * np.sqrt(m * g["ke"])
+    T = exp.simulation.control_dt
+    bound = sigma_bound(m, b, T)
+    if "sigma" in o:
+        sigma = np.full(b.shape, o["sigma"])
+        if (sigma >= bound).any():
+            raise ConfigError("controller.jung.sigma", f"got {o['sigma']:g}; Jung's stability "
+                              f"bound needs 0 <= sigma < b T / (m + b T) = {float(bound.min()):.6g} "
+                              f"(m = {m:g} kg, b = {float(b.min()):g} N s/m, "
+                              f"T = control_dt = {T:g} s)")
+    else:
+        sigma = o.get("sigma_fraction", 0.5) * bound
+    return {"m": m, "b": b, "sigma": sigma, "bound": bound, "xe": g["xe"], "T": T}
+
+
+def build(exp, robot) -> TaskController:
+    """The ``jung`` controller."""
+    o = options(exp)
+    ref = JungReference(o["m"], o["b"], o["sigma"], o["xe"], o["T"], exp.contact.threshold)
+    return TaskController(exp, robot, contact_reference=ref)

@@ -1,0 +1,86 @@
+"""``lee_buss``: force tracking by a variable target stiffness (after Lee & Buss 2008).
+
+Position-based impedance toward a fixed reference x_r placed inside the surface
+(B1 with f_ref = 0), whose stiffness k(t) is adapted from the previous force
+error, normalised by the previous spring deflection:
+
+    m e'' + b e' + k(t) e = -f,        e = x - x_r,  x_r = x_e' + depth
+    k(t) = k(t - T) + T gamma (f_d - f)(t - T) / max(x_r - x, d_min)(t - T)
+
+clipped to [0, k_max]. The force is f_d exactly when k (x_r - x) = f_d, so on a
+static spring k converges to ``k* = f_d k_e / (k_e (x_r - x_e) - f_d)`` (needs
+x_r - x_e > f_d / k_e: the reference must reach deep enough). Lee & Buss state
+the idea (stiffness from the previous force error, no environment estimate);
+the normalisation by the deflection is this project's choice, so that gamma is
+a rate [1/s] independent of the force and stiffness scale.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control import TaskController
+from .base import ImpedanceReference, OptionSpec, axis_value, contact_gains, number
+from .base import parse_options as _parse
+
+KIND = "lee_buss"
+SPECS = (
+    OptionSpec("m", "target inertia [kg]; 0 = first-order target", 0.0, number(min=0.0)),
+    OptionSpec("b", "target damping [N s/m]; default b_d / k_f", None,
+               number(min=0.0, min_open=True)),
+    OptionSpec("k0", "initial target stiffness [N/m]; default k_d / k_f", None,
+               number(min=0.0, min_open=True)),
+    OptionSpec("depth", "x_r - x_e' [m], the reference's depth behind the estimated surface",
+               0.005, number(min=0.0, min_open=True)),
+    OptionSpec("gamma", "stiffness adaptation rate [1/s]", 100.0, number(min=0.0)),
+    OptionSpec("k_max", "upper clip of k [N/m]; default 100 k0", None,
+               number(min=0.0, min_open=True)),
+    OptionSpec("d_min", "smallest deflection x_r - x used in the normalisation [m]", 1e-4,
+               number(min=0.0, min_open=True)),
+)
+
+
+class LeeBussReference(ImpedanceReference):
+    """Variable-stiffness target toward a fixed x_r (n axes).
+
+    Args:
+        m: target inertia [kg]; b, k0: (n,) damping [N s/m], initial stiffness [N/m].
+        x_ref: (n,) reference position x_r [m]; gamma: rate [1/s].
+        k_max: (n,) stiffness clip [N/m]; d_min: deflection floor [m].
+    """
+
+    def __init__(self, m, b, k0, x_ref, gamma, k_max, d_min, threshold=0.5):
+        super().__init__(m, b, k0, threshold)
+        self.xref = np.asarray(x_ref, float)
+        self.gamma = float(gamma)
+        self.k_max = np.asarray(k_max, float)
+        self.d_min = float(d_min)
+
+    def reference(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, dt):
+        """x_r fixed, f_ref = 0; kdot from the last error (for the feed-forward)."""
+        self.x_r[:] = self.xref
+
+    def adapt(self, t, x, xdot, f, fdot, fd, fd_d, active, dt):
+        """k(t + T) = k(t) + T gamma (f_d - f) / max(x_r - x, d_min), clipped."""
+        defl = np.maximum(self.xref - x, self.d_min)
+        np.multiply(self.gamma * (fd - f) / defl, active, out=self.kdot)
+        self.k += self.kdot * dt
+        np.clip(self.k, 0.0, self.k_max, out=self.k)
+
+
+def options(exp) -> dict:
+    """Validated options with per-axis defaults."""
+    o = _parse(KIND, SPECS, exp.controller.options)
+    g = contact_gains(exp)
+    k0 = axis_value(o, "k0", g["K"])
+    return {"m": o.get("m", 0.0), "b": axis_value(o, "b", g["b"]), "k0": k0,
+            "x_ref": g["xe"] + o.get("depth", 0.005), "gamma": o.get("gamma", 100.0),
+            "k_max": axis_value(o, "k_max", 100.0 * k0), "d_min": o.get("d_min", 1e-4)}
+
+
+def build(exp, robot) -> TaskController:
+    """The ``lee_buss`` controller."""
+    o = options(exp)
+    ref = LeeBussReference(o["m"], o["b"], o["k0"], o["x_ref"], o["gamma"], o["k_max"],
+                           o["d_min"], exp.contact.threshold)
+    return TaskController(exp, robot, contact_reference=ref)

@@ -1,0 +1,132 @@
+"""``seraji_direct``: direct adaptive impedance (after Seraji & Colbaugh 1997).
+
+No environment model: the reference position is generated from the force error
+eps = f_d - f [N] by adaptive proportional-plus-integral gains, each gain itself
+adapted by a proportional-plus-integral law (Seraji's adaptive PI structure, with
+the weighted error q = eps, i.e. no force derivative):
+
+    x_r  = x_e' + d(t) + k_p(t) eps + k_i(t) I,        I = int eps dt       [m]
+    d    = delta1 int eps dt + delta2 eps                                   [m]
+    k_p  = kp0 + alpha1 int eps^2 dt + alpha2 eps^2                         [m/N]
+    k_i  = ki0 + beta1 int eps I dt + beta2 eps I                           [m/(N s)]
+
+and the target (B1) with f_ref = 0: m e'' + b e' + K e = -f, e = x - x_r. The
+rates of x_r's slowly varying parts (d, the gains) are fed forward; eps' uses
+the filtered force derivative. Integrals run only in the contact phase.
+
+Defaults: kp0 = ki0 = 0 and the gains' rates zero except ``delta1``, derived from
+``bandwidth`` w_i: delta1 = w_i / S with S = K k_e' / (K + k_e') the static
+sensitivity df/dx_r, so the integral loop crosses over near w_i; and
+``beta1`` > 0 lets k_i grow while an error persists.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control import TaskController
+from .base import ImpedanceReference, OptionSpec, axis_value, contact_gains, number
+from .base import parse_options as _parse
+
+KIND = "seraji_direct"
+_RATES = ("delta1", "delta2", "kp0", "alpha1", "alpha2", "ki0", "beta1", "beta2")
+SPECS = (
+    OptionSpec("m", "target inertia [kg]; 0 = first-order target", 0.0, number(min=0.0)),
+    OptionSpec("b", "target damping [N s/m]; default b_d / k_f", None,
+               number(min=0.0, min_open=True)),
+    OptionSpec("k", "target stiffness K [N/m]; default k_d / k_f", None,
+               number(min=0.0, min_open=True)),
+    OptionSpec("bandwidth", "integral crossover w_i [rad/s] the default delta1 is set for",
+               150.0, number(min=0.0)),
+    OptionSpec("delta1", "integral rate of d [m/(N s)]; default bandwidth / S", None,
+               number(min=0.0)),
+    OptionSpec("delta2", "proportional part of d [m/N]", 0.0, number(min=0.0)),
+    OptionSpec("kp0", "initial proportional gain [m/N]", 0.0, number(min=0.0)),
+    OptionSpec("alpha1", "integral adaptation of k_p [m/(N^3 s)]", 0.0, number(min=0.0)),
+    OptionSpec("alpha2", "proportional adaptation of k_p [m/N^3]", 0.0, number(min=0.0)),
+    OptionSpec("ki0", "initial integral gain [m/(N s)]", 0.0, number(min=0.0)),
+    OptionSpec("beta1", "integral adaptation of k_i [m/(N^3 s^3)]; default 0.1 delta1 / "
+               "(1 N^2 s^2)", None, number(min=0.0)),
+    OptionSpec("beta2", "proportional adaptation of k_i [m/(N^3 s^2)]", 0.0, number(min=0.0)),
+)
+
+
+class SerajiDirectReference(ImpedanceReference):
+    """Adaptive PI reference generator (n axes).
+
+    Args:
+        m, b, k: target inertia [kg], (n,) damping [N s/m], (n,) stiffness K [N/m].
+        xe_est: (n,) x_e' [m]; rates: dict of the eight rates of :data:`_RATES`, each (n,).
+    """
+
+    extra_diagnostics = ("d", "k_p", "k_i")
+
+    def __init__(self, m, b, k, xe_est, rates: dict, threshold=0.5):
+        super().__init__(m, b, k, threshold)
+        self.xe = np.asarray(xe_est, float)
+        self.r = {key: np.asarray(rates[key], float) for key in _RATES}
+        n = self.n
+        self.I = np.zeros(n)  # int eps [N s]
+        self.Jp = np.zeros(n)  # int eps^2 [N^2 s]
+        self.Ji = np.zeros(n)  # int eps I [N^2 s^2]
+        self.d = np.zeros(n)
+        self.kp = np.zeros(n)
+        self.ki = np.zeros(n)
+
+    def reset(self):
+        """Integrals and gains back to their initial values."""
+        super().reset()
+        for a in (self.I, self.Jp, self.Ji):
+            a[:] = 0.0
+
+    def reference(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, dt):
+        """x_r from the adaptive PI law; xdot_r with the gains' rates and eps'."""
+        r = self.r
+        eps = fd - f
+        epsd = fd_d - fdot
+        self.d[:] = r["delta1"] * self.I + r["delta2"] * eps
+        self.kp[:] = r["kp0"] + r["alpha1"] * self.Jp + r["alpha2"] * eps * eps
+        self.ki[:] = r["ki0"] + r["beta1"] * self.Ji + r["beta2"] * eps * self.I
+        self.x_r[:] = self.xe + self.d + self.kp * eps + self.ki * self.I
+        dd = r["delta1"] * eps + r["delta2"] * epsd
+        dkp = r["alpha1"] * eps * eps + 2.0 * r["alpha2"] * eps * epsd
+        dki = r["beta1"] * eps * self.I + r["beta2"] * (epsd * self.I + eps * eps)
+        self.xd_r[:] = dd + dkp * eps + self.kp * epsd + dki * self.I + self.ki * eps
+        self.xdd_r[:] = 0.0
+
+    def adapt(self, t, x, xdot, f, fdot, fd, fd_d, active, dt):
+        """Integrate the four integrals over dt on the axes in contact."""
+        eps = (fd - f) * active
+        self.Jp += eps * eps * dt
+        self.Ji += eps * self.I * dt
+        self.I += eps * dt
+
+    def fill_diagnostics(self):
+        """Log d, k_p, k_i."""
+        self.diag["d"][:] = self.d
+        self.diag["k_p"][:] = self.kp
+        self.diag["k_i"][:] = self.ki
+
+
+def options(exp) -> dict:
+    """Validated options with per-axis defaults."""
+    o = _parse(KIND, SPECS, exp.controller.options)
+    g = contact_gains(exp)
+    K = axis_value(o, "k", g["K"])
+    S = K * g["ke"] / (K + g["ke"])  # [N/m] static df/dx_r at the estimate
+    rates = {}
+    delta1 = axis_value(o, "delta1", o.get("bandwidth", 150.0) / S)
+    rates["delta1"] = delta1
+    rates["beta1"] = axis_value(o, "beta1", 0.1 * delta1)
+    for key in ("delta2", "kp0", "alpha1", "alpha2", "ki0", "beta2"):
+        rates[key] = axis_value(o, key, np.zeros_like(K))
+    return {"m": o.get("m", 0.0), "b": axis_value(o, "b", g["b"]), "k": K, "xe": g["xe"],
+            "rates": rates}
+
+
+def build(exp, robot) -> TaskController:
+    """The ``seraji_direct`` controller."""
+    o = options(exp)
+    ref = SerajiDirectReference(o["m"], o["b"], o["k"], o["xe"], o["rates"],
+                                exp.contact.threshold)
+    return TaskController(exp, robot, contact_reference=ref)

@@ -1,0 +1,156 @@
+"""``seraji_indirect``: indirect adaptive impedance (after Seraji & Colbaugh 1997).
+
+The environment model f = k_e (x - x_e) is linear in theta = [k_e L, k_e (x_e' - x_e)]
+with the regressor phi = [(x - x_e') / L, 1] (L = 1 mm scales both entries to newtons):
+f = phi . theta. theta is estimated online from the measured force and position,
+only while the axis touches (f > contact.threshold), by
+
+- ``estimator = "rls"``: recursive least squares with exponential forgetting
+  mu = exp(-T / forgetting_time) and the covariance trace capped at its initial value
+  (no wind-up without excitation);
+- ``estimator = "gradient"``: normalised gradient, theta' = gain phi (f - phi.theta) / (1 + phi.phi).
+
+Then ``k_e^ = theta_1 / L`` (clipped to [ke_min, ke_max] k_e'), ``x_e^ = x_e' - theta_2 / k_e^``
+and the reference of the fixed-estimate impedance,
+``x_r = x_e^ + f_d (1/K + 1/k_e^)``, f_ref = 0 (target B1). The estimates' own
+rates are not fed forward (xdot_r = fdot_d (1/K + 1/k_e^)).
+
+If the fit is exact at the operating point (f = k_e^ (x - x_e^)), the static
+steady state is f = f_d for any k_e^ > 0: no persistent excitation is needed for
+force regulation, only for the estimates to reach the true k_e, x_e.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..control import TaskController
+from .base import ImpedanceReference, OptionSpec, axis_value, choice, contact_gains, number
+from .base import parse_options as _parse
+
+KIND = "seraji_indirect"
+LENGTH = 1e-3  # [m] regressor scale L
+SPECS = (
+    OptionSpec("m", "target inertia [kg]; 0 = first-order target", 0.0, number(min=0.0)),
+    OptionSpec("b", "target damping [N s/m]; default b_d / k_f", None,
+               number(min=0.0, min_open=True)),
+    OptionSpec("k", "target stiffness K [N/m]; default k_d / k_f", None,
+               number(min=0.0, min_open=True)),
+    OptionSpec("estimator", "\"rls\" or \"gradient\"", "rls", choice("rls", "gradient")),
+    OptionSpec("forgetting_time", "RLS forgetting time constant [s]", 0.02,
+               number(min=0.0, min_open=True)),
+    OptionSpec("p0", "RLS initial covariance (times identity) [-]", 100.0,
+               number(min=0.0, min_open=True)),
+    OptionSpec("gain", "gradient adaptation rate [1/s]", 2000.0, number(min=0.0)),
+    OptionSpec("ke_min", "lower clip of k_e^ as a fraction of k_e' [-]", 0.02,
+               number(min=0.0, min_open=True)),
+    OptionSpec("ke_max", "upper clip of k_e^ as a multiple of k_e' [-]", 50.0,
+               number(min=1.0)),
+)
+
+
+class SerajiIndirectReference(ImpedanceReference):
+    """Online k_e, x_e estimates, then the fixed-estimate impedance reference (n axes).
+
+    Args:
+        m, b, k: target inertia [kg], (n,) damping [N s/m], (n,) stiffness K [N/m].
+        xe_est, ke_est: (n,) initial estimates x_e' [m], k_e' [N/m].
+        estimator: "rls" or "gradient"; mu: RLS forgetting factor per step [-];
+        p0: RLS initial covariance; gain: gradient rate [1/s];
+        ke_min, ke_max: clip factors of k_e^ relative to k_e'.
+    """
+
+    extra_diagnostics = ("ke_hat", "xe_hat")
+
+    def __init__(self, m, b, k, xe_est, ke_est, estimator="rls", mu=0.995, p0=100.0,
+                 gain=2000.0, ke_min=0.02, ke_max=50.0, threshold=0.5):
+        super().__init__(m, b, k, threshold)
+        self.xe0 = np.asarray(xe_est, float)
+        self.ke0 = np.asarray(ke_est, float)
+        self.estimator = estimator
+        self.mu, self.p0, self.gain = float(mu), float(p0), float(gain)
+        self.lo, self.hi = ke_min * self.ke0, ke_max * self.ke0
+        n = self.n
+        self.theta = np.zeros((n, 2))  # (n, 2) [N]
+        self.P = np.zeros((n, 2, 2))  # (n, 2, 2)
+        self.ke_hat = np.zeros(n)  # (n,) [N/m]
+        self.xe_hat = np.zeros(n)  # (n,) [m]
+        self.reset()
+
+    def reset(self):
+        """Estimates back to x_e', k_e'; covariance p0 I."""
+        super().reset()
+        self.theta[:, 0] = self.ke0 * LENGTH
+        self.theta[:, 1] = 0.0
+        self.P[:] = 0.0
+        self.P[:, 0, 0] = self.P[:, 1, 1] = self.p0
+        self._estimates()
+
+    def _estimates(self):
+        ke = self.theta[:, 0] / LENGTH
+        np.clip(ke, self.lo, self.hi, out=self.ke_hat)
+        np.subtract(self.xe0, self.theta[:, 1] / self.ke_hat, out=self.xe_hat)
+
+    def reference(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, dt):
+        """x_r = x_e^ + f_d (1/K + 1/k_e^)."""
+        c = 1.0 / self.k + 1.0 / self.ke_hat
+        self.x_r[:] = self.xe_hat + c * fd
+        self.xd_r[:] = c * fd_d
+        self.xdd_r[:] = c * fd_dd
+
+    def adapt(self, t, x, xdot, f, fdot, fd, fd_d, active, dt):
+        """One RLS / gradient step on each touching axis."""
+        for i in range(self.n):
+            if not (active[i] and f[i] > self.threshold):
+                continue
+            p1 = (x[i] - self.xe0[i]) / LENGTH
+            th = self.theta[i]
+            err = f[i] - (p1 * th[0] + th[1])
+            if self.estimator == "rls":
+                P = self.P[i]
+                a, bb, d = P[0, 0], P[0, 1], P[1, 1]
+                g0, g1 = a * p1 + bb, bb * p1 + d  # P phi
+                den = self.mu + p1 * g0 + g1
+                k0, k1 = g0 / den, g1 / den
+                th[0] += k0 * err
+                th[1] += k1 * err
+                a -= k0 * g0
+                bb -= k0 * g1
+                d -= k1 * g1
+                tr = a + d
+                s = 1.0 / self.mu if tr / self.mu <= 2.0 * self.p0 else 2.0 * self.p0 / tr
+                P[0, 0], P[0, 1], P[1, 0], P[1, 1] = a * s, bb * s, bb * s, d * s
+            else:
+                r = self.gain * dt * err / (1.0 + p1 * p1 + 1.0)
+                th[0] += r * p1
+                th[1] += r
+        self._estimates()
+
+    def fill_diagnostics(self):
+        """Log k_e^, x_e^."""
+        self.diag["ke_hat"][:] = self.ke_hat
+        self.diag["xe_hat"][:] = self.xe_hat
+
+
+def options(exp) -> dict:
+    """Validated options with per-axis defaults."""
+    o = _parse(KIND, SPECS, exp.controller.options)
+    g = contact_gains(exp)
+    T = exp.simulation.control_dt
+    return {"m": o.get("m", 0.0), "b": axis_value(o, "b", g["b"]),
+            "k": axis_value(o, "k", g["K"]), "xe": g["xe"], "ke": g["ke"],
+            "estimator": o.get("estimator", "rls"),
+            "mu": math.exp(-T / o.get("forgetting_time", 0.02)), "p0": o.get("p0", 100.0),
+            "gain": o.get("gain", 2000.0), "ke_min": o.get("ke_min", 0.02),
+            "ke_max": o.get("ke_max", 50.0)}
+
+
+def build(exp, robot) -> TaskController:
+    """The ``seraji_indirect`` controller."""
+    o = options(exp)
+    ref = SerajiIndirectReference(o["m"], o["b"], o["k"], o["xe"], o["ke"], o["estimator"],
+                                  o["mu"], o["p0"], o["gain"], o["ke_min"], o["ke_max"],
+                                  exp.contact.threshold)
+    return TaskController(exp, robot, contact_reference=ref)
