@@ -61,12 +61,12 @@ class JungReference(ImpedanceReference):
         self.rho = np.zeros(self.n)  # (n,) [m/s]
 
     def reset(self):
-        """rho = 0."""
+        """Rho = 0."""
         super().reset()
         self.rho[:] = 0.0
 
     def begin(self, k, x, xdot, f):
-        """rho = 0 when contact begins."""
+        """Rho = 0 when contact begins."""
         self.rho[k] = 0.0
 
     def reference(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, dt):
@@ -104,7 +104,8 @@ def options(exp) -> dict:
         sigma = np.full(b.shape, o["sigma"])
         if (sigma >= bound).any():
             raise ConfigError("controller.jung.sigma", f"got {o['sigma']:g}; Jung's stability "
-                              f"bound needs 0 <= sigma < b T / (m + b T) = {float(bound.min()):.6g} "
+                              f"bound needs 0 <= sigma < b T / (m + b T) = "
+                              f"{float(bound.min()):.6g} "
                               f"(m = {m:g} kg, b = {float(b.min()):g} N s/m, "
                               f"T = control_dt = {T:g} s)")
     else:

@@ -8,7 +8,8 @@ only while the axis touches (f > contact.threshold), by
 - ``estimator = "rls"``: recursive least squares with exponential forgetting
   mu = exp(-T / forgetting_time) and the covariance trace capped at its initial value
   (no wind-up without excitation);
-- ``estimator = "gradient"``: normalised gradient, theta' = gain phi (f - phi.theta) / (1 + phi.phi).
+- ``estimator = "gradient"``: normalised gradient,
+  theta' = gain phi (f - phi.theta) / (1 + phi.phi).
 
 Then ``k_e^ = theta_1 / L`` (clipped to [ke_min, ke_max] k_e'), ``x_e^ = x_e' - theta_2 / k_e^``
 and the reference of the fixed-estimate impedance,
@@ -123,7 +124,7 @@ class SerajiIndirectReference(ImpedanceReference):
                 s = 1.0 / self.mu if tr / self.mu <= 2.0 * self.p0 else 2.0 * self.p0 / tr
                 P[0, 0], P[0, 1], P[1, 0], P[1, 1] = a * s, bb * s, bb * s, d * s
             else:
-                r = self.gain * dt * err / (1.0 + p1 * p1 + 1.0)
+                r = self.gain * dt * err / (1.0 + p1 * p1 + 1.0)  # 1 + |phi|^2
                 th[0] += r * p1
                 th[1] += r
         self._estimates()
