@@ -74,6 +74,15 @@ def build_parser() -> argparse.ArgumentParser:
 _EXTENSIONS: list = []
 
 
+def _register_compare(sub) -> None:
+    from .compare import register
+
+    register(sub)
+
+
+_EXTENSIONS.append(_register_compare)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fatimp`` console script; returns the exit code."""
     parser = build_parser()

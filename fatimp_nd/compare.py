@@ -1,0 +1,438 @@
+"""``fatimp compare``: every controller on every scenario, one table and one plot per scenario.
+
+    fatimp compare configs/scenarios/*.toml [--controllers fat,impedance,...] [--out DIR]
+                   [--noise STD [--noise-bias B] [--noise-cutoff HZ]] [--jobs N]
+
+For each scenario file and each controller the scenario's config is re-validated
+with ``[controller] kind`` replaced (other kinds' option tables dropped), then
+simulated. Besides the kinds of :data:`fatimp_nd.controllers.CONTROLLERS`, the
+FAT variants of :data:`VARIANTS` switch on the robust-adaptation options of
+``[fat]`` (docs/baselines.md, "Beyond the paper"). ``--noise`` adds a copy of
+every scenario with a noisy force sensor (label ``<scenario>+noise``).
+
+Writes ``comparison.csv`` (one row per run), ``comparison.md`` (tables) and
+``force_<scenario>.png`` (force tracking of every controller overlaid) into
+``--out`` (default ``runs/compare``), every file atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import io
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .exceptions import ConfigError
+
+#: FAT variants: name -> overrides of the [fat] table (the paper's law is ``fat``)
+VARIANTS: dict[str, dict[str, Any]] = {
+    "fat_freeze": {"freeze_out_of_contact": True},
+    "fat_leakage": {"leakage": 1.0},
+    "fat_projection": {"max_weight_norm": 2.0e4},
+    "fat_robust": {"freeze_out_of_contact": True, "leakage": 1.0, "max_weight_norm": 2.0e4},
+}
+
+DEFAULT_CONTROLLERS = ("fat", "impedance", "seraji_indirect", "seraji_direct", "jung",
+                       "lee_buss")
+
+#: metric columns of the table: (key in the force-axis metrics, header, format)
+COLUMNS = (
+    ("force_rms_error", "RMS error [N]", "{:.4g}"),
+    ("force_max_error", "max error [N]", "{:.4g}"),
+    ("overshoot", "overshoot [N]", "{:.3g}"),
+    ("settling_time", "settling [s]", "{:.3g}"),
+    ("contact_losses", "contact losses", "{:d}"),
+)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One (scenario, controller) pair to simulate."""
+
+    scenario: str  # label (file stem, + "+noise")
+    controller: str
+    raw: Mapping[str, Any]
+    source: Path | None
+
+
+@dataclass
+class Outcome:
+    """What a run gave: metrics of the first force axis and the force traces for plots."""
+
+    scenario: str
+    controller: str
+    metrics: dict[str, Any]
+    t: Any = None
+    f: Any = None
+    fd: Any = None
+    wall: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def controller_names() -> list[str]:
+    """Every name ``--controllers`` accepts."""
+    from .controllers import CONTROLLERS
+
+    return list(CONTROLLERS) + list(VARIANTS)
+
+
+def configure(raw: Mapping[str, Any], name: str, noise: Mapping[str, float] | None = None,
+              options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """A copy of the raw config set up for controller ``name``.
+
+    Args:
+        raw: the scenario's parsed TOML.
+        name: a controller kind or a FAT variant of :data:`VARIANTS`.
+        noise: ``[sensor]`` keys to set (a noisy copy), or None.
+        options: kind -> ``[controller.<kind>]`` keys to set for runs of that kind.
+    """
+    from .controllers import CONTROLLERS
+
+    raw = copy.deepcopy(dict(raw))
+    if name in VARIANTS:
+        kind, fat_over = "fat", VARIANTS[name]
+    elif name in CONTROLLERS:
+        kind, fat_over = name, {}
+    else:
+        raise ConfigError("--controllers", f"unknown controller '{name}'; allowed: "
+                          f"{', '.join(controller_names())}")
+    ctrl = dict(raw.get("controller", {}))
+    for k in CONTROLLERS:
+        if k != kind:
+            ctrl.pop(k, None)
+    ctrl["kind"] = kind
+    if options and kind in options:
+        ctrl[kind] = {**dict(ctrl.get(kind, {})), **options[kind]}
+    raw["controller"] = ctrl
+    if fat_over:
+        raw["fat"] = {**dict(raw.get("fat", {})), **fat_over}
+        for ax in raw.get("axes", {}).values():
+            if isinstance(ax, dict) and "fat" in ax:
+                ax["fat"] = {**ax["fat"], **fat_over}
+    if noise:
+        raw["sensor"] = {**dict(raw.get("sensor", {})), **noise}
+    return raw
+
+
+def plan(scenarios: Sequence[Path], controllers: Sequence[str],
+         noise: Mapping[str, float] | None = None,
+         options: Mapping[str, Mapping[str, Any]] | None = None) -> list[Run]:
+    """Load and validate every scenario for every controller (all errors before any run)."""
+    from .config import from_dict, load
+
+    runs = []
+    for path in scenarios:
+        exp = load(path)
+        variants = [(path.stem, None)] + ([(path.stem + "+noise", noise)] if noise else [])
+        for label, nz in variants:
+            for c in controllers:
+                raw = configure(exp.raw, c, nz, options)
+                try:
+                    from_dict(raw, source=exp.source)
+                except ConfigError as e:
+                    raise ConfigError(e.path, f"{e.message} (controller '{c}')",
+                                      source=str(path)) from None
+                runs.append(Run(label, c, raw, exp.source))
+    return runs
+
+
+def execute(run: Run) -> Outcome:
+    """Simulate one run (top-level so that worker processes can call it)."""
+    import numpy as np
+
+    from .config import from_dict
+    from .results import compute_metrics
+    from .sim import Simulator
+
+    exp = from_dict(run.raw, source=run.source)
+    t0 = time.perf_counter()
+    traj = Simulator(exp).run()
+    wall = time.perf_counter() - t0
+    met = compute_metrics(traj, exp.metrics.window_start, exp.metrics.window_end)
+    ax = traj.force_axes[0]
+    i = traj.axes.index(ax)
+    m = dict(met[ax])
+    m["peak_joint_torque"] = met["peak_joint_torque"]
+    m["torque_saturations"] = met["torque_saturations"]
+    m["failure"] = met["failure"]
+    stride = max(1, int(round(1e-3 / exp.simulation.log_dt)))  # plots at 1 kHz
+    return Outcome(run.scenario, run.controller, m, np.asarray(traj["t"][::stride]),
+                   np.asarray(traj["f"][::stride, i]), np.asarray(traj["fd"][::stride, 0]),
+                   wall)
+
+
+def run_all(runs: Sequence[Run], jobs: int = 1, progress: bool = True) -> list[Outcome]:
+    """Execute the runs (in ``jobs`` processes) with a tqdm bar; results in input order."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(runs), unit="run", desc="compare", file=sys.stderr,
+               disable=not progress)
+    out: list[Outcome | None] = [None] * len(runs)
+    try:
+        if jobs <= 1:
+            for k, r in enumerate(runs):
+                bar.set_postfix_str(f"{r.scenario} / {r.controller}", refresh=False)
+                out[k] = execute(r)
+                bar.update(1)
+        else:
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                futs = {pool.submit(execute, r): k for k, r in enumerate(runs)}
+                from concurrent.futures import as_completed
+
+                for fut in as_completed(futs):
+                    out[futs[fut]] = fut.result()
+                    bar.update(1)
+    finally:
+        bar.close()
+    return [o for o in out if o is not None]
+
+
+# ------------------------------------------------------------------ outputs
+CSV_FIELDS = ("scenario", "controller", "force_rms_error", "force_max_error", "overshoot",
+              "settling_time", "contact_losses", "contact_loss_time", "peak_joint_torque",
+              "torque_saturations", "force_rms_error_contact", "failure", "wall_time")
+
+
+def _num(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return f"{v:.6g}" if math.isfinite(v) else ""
+    return str(v)
+
+
+def to_csv(outcomes: Sequence[Outcome]) -> str:
+    """comparison.csv text: one row per run; units in the header names' docs (N, s, N m)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_FIELDS)
+    for o in outcomes:
+        m = o.metrics
+        row = [o.scenario, o.controller]
+        for k in CSV_FIELDS[2:-1]:
+            row.append(_num(m.get(k)))
+        row.append(f"{o.wall:.3f}")
+        w.writerow(row)
+    return buf.getvalue()
+
+
+def _cell(m: Mapping[str, Any], key: str, fmt: str) -> str:
+    v = m.get(key)
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return fmt.format(int(v) if fmt == "{:d}" else v)
+
+
+def to_markdown(outcomes: Sequence[Outcome], command: str = "") -> str:
+    """comparison.md text: an RMS matrix (scenario x controller) and per-scenario tables."""
+    scen = list(dict.fromkeys(o.scenario for o in outcomes))
+    ctrls = list(dict.fromkeys(o.controller for o in outcomes))
+    by = {(o.scenario, o.controller): o for o in outcomes}
+    lines = ["# Controller comparison", ""]
+    if command:
+        lines += [f"Command: `{command}`", ""]
+    lines += ["Force errors are f - f_d of the true force over each scenario's metrics window; "
+              "overshoot, settling time and contact losses over the contact phase "
+              "(``fatimp_nd.results.compute_metrics``). `FAIL` marks a run that stopped early; "
+              "`n x` is a controller's RMS error over FAT's.", "",
+              "## RMS force error [N]", "",
+              "| scenario | " + " | ".join(ctrls) + " |",
+              "|---|" + "---:|" * len(ctrls)]
+    for s in scen:
+        cells = []
+        for c in ctrls:
+            o = by.get((s, c))
+            if o is None:
+                cells.append("")
+                continue
+            txt = _cell(o.metrics, "force_rms_error", "{:.4g}")
+            if o.metrics.get("failure"):
+                txt += " FAIL"
+            cells.append(txt)
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    if "fat" in ctrls:
+        lines += ["", "## RMS error relative to FAT (baseline / fat)", "",
+                  "| scenario | " + " | ".join(c for c in ctrls if c != "fat") + " |",
+                  "|---|" + "---:|" * (len(ctrls) - 1)]
+        for s in scen:
+            ref = by.get((s, "fat"))
+            r0 = ref.metrics.get("force_rms_error") if ref else None
+            cells = []
+            for c in ctrls:
+                if c == "fat":
+                    continue
+                o = by.get((s, c))
+                v = o.metrics.get("force_rms_error") if o else None
+                cells.append(f"{v / r0:.3g} x" if v is not None and r0 else "-")
+            lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    for s in scen:
+        lines += ["", f"## {s}", "",
+                  "| controller | " + " | ".join(h for _, h, _ in COLUMNS)
+                  + " | peak torque [N m] | failure |",
+                  "|---|" + "---:|" * (len(COLUMNS) + 1) + "---|"]
+        for c in ctrls:
+            o = by.get((s, c))
+            if o is None:
+                continue
+            m = o.metrics
+            cells = [_cell(m, k, f) for k, _, f in COLUMNS]
+            cells.append(_cell(m, "peak_joint_torque", "{:.3g}"))
+            cells.append((m.get("failure") or "").replace("|", "/"))
+            lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_scenario(scenario: str, outcomes: Sequence[Outcome], path: Path) -> Path:
+    """Overlay of f(t) of every controller with f_d, and the errors below."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .results import atomic_write
+
+    fig, (a0, a1) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    ref = outcomes[0]
+    a0.plot(ref.t, ref.fd, "k--", lw=1.4, label="desired $f_d$", zorder=10)
+    for k, o in enumerate(outcomes):
+        lw = 1.6 if o.controller == "fat" else 0.9
+        a0.plot(o.t, o.f, color=f"C{k % 10}", lw=lw, label=o.controller)
+        a1.plot(o.t, o.f - o.fd, color=f"C{k % 10}", lw=lw)
+    a0.set_ylabel("force $f_e$ [N]")
+    a0.set_title(f"Force tracking: {scenario}")
+    a0.legend(fontsize=8, ncol=2, loc="best")
+    fd_max = max(float(abs(ref.fd).max()), 1.0)
+    a0.set_ylim(-0.2 * fd_max, 2.0 * fd_max)
+    a1.set_ylabel("$f_e - f_d$ [N]")
+    a1.set_xlabel("t [s]")
+    a1.set_ylim(-0.6 * fd_max, 0.6 * fd_max)
+    for a in (a0, a1):
+        a.grid(alpha=0.3)
+    a1.axhline(0.0, color="k", lw=0.5)
+    fig.tight_layout()
+    atomic_write(path, lambda p: fig.savefig(p, dpi=110, format="png"), suffix=".png")
+    plt.close(fig)
+    return path
+
+
+def write_outputs(outcomes: Sequence[Outcome], out: Path, command: str = "",
+                  plots: bool = True) -> list[Path]:
+    """comparison.csv, comparison.md and one force plot per scenario into ``out``."""
+    from .results import atomic_write
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "comparison.csv", out / "comparison.md"]
+    csv_text = to_csv(outcomes)
+    md_text = to_markdown(outcomes, command)
+    atomic_write(files[0], lambda p: Path(p).write_text(csv_text))
+    atomic_write(files[1], lambda p: Path(p).write_text(md_text))
+    if plots:
+        for s in dict.fromkeys(o.scenario for o in outcomes):
+            group = [o for o in outcomes if o.scenario == s]
+            safe = s.replace("+", "_")
+            files.append(plot_scenario(s, group, out / f"force_{safe}.png"))
+    return files
+
+
+def compare(scenarios: Sequence[str | Path], controllers: Sequence[str] = DEFAULT_CONTROLLERS,
+            out: Path | None = None, noise: Mapping[str, float] | None = None, jobs: int = 1,
+            progress: bool = True, plots: bool = True, command: str = "",
+            options: Mapping[str, Mapping[str, Any]] | None = None
+            ) -> tuple[list[Outcome], list[Path]]:
+    """Run the comparison and write its outputs; returns the outcomes and files written."""
+    from .runner import prepare_run_dir  # noqa: F401  (same directory rules as run)
+
+    paths = [Path(s) for s in scenarios]
+    if not paths:
+        raise ConfigError("SCENARIO", "give at least one scenario TOML file")
+    runs = plan(paths, list(controllers), noise, options)
+    outcomes = run_all(runs, jobs=jobs, progress=progress)
+    out = Path(out) if out is not None else Path("runs") / "compare"
+    if out.exists() and not out.is_dir():
+        from .exceptions import RunDirError
+
+        raise RunDirError(f"{out}: exists and is not a directory; give --out a directory path")
+    files = write_outputs(outcomes, out, command, plots)
+    return outcomes, files
+
+
+def parse_option_args(items: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``KIND.KEY=VALUE`` strings (VALUE parsed as TOML) -> {kind: {key: value}}."""
+    import tomllib
+
+    from .controllers import CONTROLLERS
+
+    out: dict[str, dict[str, Any]] = {}
+    for it in items:
+        head, sep, val = it.partition("=")
+        kind, dot, key = head.strip().partition(".")
+        if not sep or not dot or not key:
+            raise ConfigError("--option", f"got '{it}'; expected KIND.KEY=VALUE, "
+                              "e.g. jung.sigma_fraction=0.8")
+        if kind not in CONTROLLERS:
+            raise ConfigError("--option", f"unknown controller kind '{kind}' in '{it}'; "
+                              f"allowed: {', '.join(CONTROLLERS)}")
+        try:
+            value = tomllib.loads(f"v = {val.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = val.strip()
+        out.setdefault(kind, {})[key] = value
+    return out
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    ctrls = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    for c in ctrls:
+        if c not in controller_names():
+            raise ConfigError("--controllers", f"unknown controller '{c}'; allowed: "
+                              f"{', '.join(controller_names())}")
+    noise = None
+    if args.noise is not None:
+        noise = {"noise_std": args.noise, "bias": args.noise_bias,
+                 "cutoff": args.noise_cutoff, "seed": 1}
+    options = parse_option_args(args.option or [])
+    command = "fatimp compare " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else ""
+    progress = not args.quiet and sys.stderr.isatty()
+    outcomes, files = compare(args.scenarios, ctrls, Path(args.out) if args.out else None,
+                              noise, args.jobs, progress, not args.no_plots, command,
+                              options)
+    if not args.quiet:
+        print(f"wrote {files[0].parent}/: " + ", ".join(p.name for p in files))
+        failed = [o for o in outcomes if o.metrics.get("failure")]
+        for o in failed:
+            print(f"  {o.scenario} / {o.controller}: {o.metrics['failure']}")
+    return 0
+
+
+def register(sub) -> None:
+    """Add the ``compare`` subcommand to the CLI."""
+    p = sub.add_parser("compare", help="run several controllers on several scenarios and "
+                       "tabulate their force tracking")
+    p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario TOML files")
+    p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
+                   help="comma-separated controller kinds or FAT variants "
+                   f"(default: {','.join(DEFAULT_CONTROLLERS)}; variants: "
+                   f"{','.join(VARIANTS)})")
+    p.add_argument("--out", help="output directory (default: runs/compare)")
+    p.add_argument("--noise", type=float, metavar="STD",
+                   help="also run every scenario with Gaussian force-sensor noise of STD [N]")
+    p.add_argument("--noise-bias", type=float, default=0.0, metavar="N",
+                   help="sensor bias [N] of the noisy copy (default 0)")
+    p.add_argument("--noise-cutoff", type=float, default=0.0, metavar="HZ",
+                   help="first-order sensor filter cutoff [Hz] of the noisy copy (0 = none)")
+    p.add_argument("--option", action="append", metavar="KIND.KEY=VALUE",
+                   help="set [controller.KIND] KEY for that kind's runs (repeatable), "
+                   "e.g. --option jung.sigma_fraction=0.8")
+    p.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
+    p.add_argument("--no-plots", action="store_true", help="tables only")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.set_defaults(func=_cmd_compare)
+
