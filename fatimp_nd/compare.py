@@ -35,9 +35,9 @@ from .exceptions import ConfigError
 #: FAT variants: name -> overrides of the [fat] table (the paper's law is ``fat``)
 VARIANTS: dict[str, dict[str, Any]] = {
     "fat_freeze": {"freeze_out_of_contact": True},
-    "fat_leakage": {"leakage": 1.0},
-    "fat_projection": {"max_weight_norm": 2.0e4},
-    "fat_robust": {"freeze_out_of_contact": True, "leakage": 1.0, "max_weight_norm": 2.0e4},
+    "fat_leakage": {"leakage": 5.0},
+    "fat_projection": {"max_weight_norm": 1000.0},
+    "fat_robust": {"freeze_out_of_contact": True, "leakage": 1.0, "max_weight_norm": 300.0},
 }
 
 DEFAULT_CONTROLLERS = ("fat", "impedance", "seraji_indirect", "seraji_direct", "jung",
@@ -84,6 +84,24 @@ def controller_names() -> list[str]:
     return list(CONTROLLERS) + list(VARIANTS)
 
 
+def fat_overrides(name: str) -> dict[str, Any]:
+    """``fat:KEY=VALUE:KEY=VALUE`` -> {KEY: VALUE} for the [fat] table (VALUE as TOML)."""
+    import tomllib
+
+    out: dict[str, Any] = {}
+    for item in name.split(":")[1:]:
+        key, sep, val = item.partition("=")
+        if not sep or not key:
+            raise ConfigError("--controllers", f"got '{name}'; a FAT variant is written "
+                              "fat:KEY=VALUE[:KEY=VALUE...], e.g. fat:leakage=5")
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {val.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise ConfigError("--controllers", f"'{val}' in '{name}' is not a TOML value"
+                              ) from None
+    return out
+
+
 def configure(raw: Mapping[str, Any], name: str, noise: Mapping[str, float] | None = None,
               options: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
     """A copy of the raw config set up for controller ``name``.
@@ -99,6 +117,8 @@ def configure(raw: Mapping[str, Any], name: str, noise: Mapping[str, float] | No
     raw = copy.deepcopy(dict(raw))
     if name in VARIANTS:
         kind, fat_over = "fat", VARIANTS[name]
+    elif name.startswith("fat:"):
+        kind, fat_over = "fat", fat_overrides(name)
     elif name in CONTROLLERS:
         kind, fat_over = name, {}
     else:
@@ -391,7 +411,7 @@ def parse_option_args(items: Sequence[str]) -> dict[str, dict[str, Any]]:
 def _cmd_compare(args: argparse.Namespace) -> int:
     ctrls = [c.strip() for c in args.controllers.split(",") if c.strip()]
     for c in ctrls:
-        if c not in controller_names():
+        if c not in controller_names() and not c.startswith("fat:"):
             raise ConfigError("--controllers", f"unknown controller '{c}'; allowed: "
                               f"{', '.join(controller_names())}")
     noise = None
@@ -420,7 +440,7 @@ def register(sub) -> None:
     p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
                    help="comma-separated controller kinds or FAT variants "
                    f"(default: {','.join(DEFAULT_CONTROLLERS)}; variants: "
-                   f"{','.join(VARIANTS)})")
+                   f"{','.join(VARIANTS)}, or fat:KEY=VALUE[:KEY=VALUE] with [fat] keys)")
     p.add_argument("--out", help="output directory (default: runs/compare)")
     p.add_argument("--noise", type=float, metavar="STD",
                    help="also run every scenario with Gaussian force-sensor noise of STD [N]")

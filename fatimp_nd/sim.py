@@ -43,6 +43,12 @@ class ForceSensor:
         self.out = np.zeros(m)
         self._first = True
 
+    def reset(self) -> None:
+        """Back to the start of a run: reseed the noise, restart the filter."""
+        self.rng = np.random.default_rng(self.cfg.seed)
+        self.out[:] = 0.0
+        self._first = True
+
     def measure(self, f: np.ndarray) -> np.ndarray:
         """Measured force (m,) [N] from the true force f (m,)."""
         if self.ideal:
@@ -143,6 +149,7 @@ class Simulator:
         n_log = n_steps // l_every + 1
         ctrl, env, sensor, ts = self.ctrl, self.env, self.sensor, self.ts
         ctrl.reset()
+        sensor.reset()  # a second run of the same Simulator repeats the first exactly
         q, v = self.q0.copy(), self.v0.copy()
         nq, nv, mdim = model.nq, model.nv, ts.m
         log = Trajectory.allocate(exp, self.robot, n_log, ctrl)

@@ -152,10 +152,11 @@ def test_lee_buss_stiffness_converges_to_k_star(ke, depth):
     assert tail_mean(traj, "f", 0.4) == pytest.approx(FD, rel=1e-5)
 
 
-def test_lee_buss_depth_option_is_used():
+def test_lee_buss_depth_option_and_default():
     exp = from_dict(slider_raw("lee_buss", fd=FD, ke=KE, xe=XE, options={"depth": 0.01}))
-    o = lee_buss.options(exp)
-    assert o["x_ref"][0] == pytest.approx(0.006 + 0.01)
+    assert lee_buss.options(exp)["x_ref"][0] == pytest.approx(0.006 + 0.01)
+    exp = from_dict(slider_raw("lee_buss", fd=FD, ke=KE, xe=XE, ke_est=20000.0))
+    assert lee_buss.options(exp)["x_ref"][0] == pytest.approx(0.006 + 2 * FD / 20000.0)
 
 
 # ------------------------------------------------------------------ seraji

@@ -30,8 +30,9 @@ SPECS = (
                number(min=0.0, min_open=True)),
     OptionSpec("k0", "initial target stiffness [N/m]; default k_d / k_f", None,
                number(min=0.0, min_open=True)),
-    OptionSpec("depth", "x_r - x_e' [m], the reference's depth behind the estimated surface",
-               0.005, number(min=0.0, min_open=True)),
+    OptionSpec("depth", "x_r - x_e' [m], the reference's depth behind the estimated surface; "
+               "default 2 max|f_d| / k_e' (twice the estimated penetration)", None,
+               number(min=0.0, min_open=True)),
     OptionSpec("gamma", "stiffness adaptation rate [1/s]", 100.0, number(min=0.0)),
     OptionSpec("k_max", "upper clip of k [N/m]; default 100 k0", None,
                number(min=0.0, min_open=True)),
@@ -73,8 +74,15 @@ def options(exp) -> dict:
     o = _parse(KIND, SPECS, exp.controller.options)
     g = contact_gains(exp)
     k0 = axis_value(o, "k0", g["K"])
+    if "depth" in o:
+        depth = np.full(k0.shape, o["depth"])
+    else:
+        ts = np.linspace(0.0, exp.simulation.duration, 2001)
+        fmax = np.array([max(abs(a.desired_force.value(float(t))) for t in ts)
+                         for a in exp.force_axes])
+        depth = 2.0 * fmax / g["ke"]
     return {"m": o.get("m", 0.0), "b": axis_value(o, "b", g["b"]), "k0": k0,
-            "x_ref": g["xe"] + o.get("depth", 0.005), "gamma": o.get("gamma", 100.0),
+            "x_ref": g["xe"] + depth, "gamma": o.get("gamma", 100.0),
             "k_max": axis_value(o, "k_max", 100.0 * k0), "d_min": o.get("d_min", 1e-4)}
 
 

@@ -16,6 +16,12 @@ and the reference of the fixed-estimate impedance,
 ``x_r = x_e^ + f_d (1/K + 1/k_e^)``, f_ref = 0 (target B1). The estimates' own
 rates are not fed forward (xdot_r = fdot_d (1/K + 1/k_e^)).
 
+When k_e^ leaves its clip range, theta is projected back keeping the fitted force at
+the current x. While the axis does not touch (f <= threshold) and x is past x_e^,
+x_e^ is moved to x (no force there means the surface is further on): the
+reference then advances and contact is regained (this project's addition; a
+frozen estimate would leave the robot waiting at a surface that has moved).
+
 If the fit is exact at the operating point (f = k_e^ (x - x_e^)), the static
 steady state is f = f_d for any k_e^ > 0: no persistent excitation is needed for
 force regulation, only for the estimates to reach the true k_e, x_e.
@@ -45,9 +51,9 @@ SPECS = (
     OptionSpec("p0", "RLS initial covariance (times identity) [-]", 100.0,
                number(min=0.0, min_open=True)),
     OptionSpec("gain", "gradient adaptation rate [1/s]", 2000.0, number(min=0.0)),
-    OptionSpec("ke_min", "lower clip of k_e^ as a fraction of k_e' [-]", 0.02,
+    OptionSpec("ke_min", "lower clip of k_e^ as a fraction of k_e' [-]", 0.1,
                number(min=0.0, min_open=True)),
-    OptionSpec("ke_max", "upper clip of k_e^ as a multiple of k_e' [-]", 50.0,
+    OptionSpec("ke_max", "upper clip of k_e^ as a multiple of k_e' [-]", 10.0,
                number(min=1.0)),
 )
 
@@ -66,7 +72,7 @@ class SerajiIndirectReference(ImpedanceReference):
     extra_diagnostics = ("ke_hat", "xe_hat")
 
     def __init__(self, m, b, k, xe_est, ke_est, estimator="rls", mu=0.995, p0=100.0,
-                 gain=2000.0, ke_min=0.02, ke_max=50.0, threshold=0.5):
+                 gain=2000.0, ke_min=0.1, ke_max=10.0, threshold=0.5):
         super().__init__(m, b, k, threshold)
         self.xe0 = np.asarray(xe_est, float)
         self.ke0 = np.asarray(ke_est, float)
@@ -102,12 +108,18 @@ class SerajiIndirectReference(ImpedanceReference):
         self.xdd_r[:] = c * fd_dd
 
     def adapt(self, t, x, xdot, f, fdot, fd, fd_d, active, dt):
-        """One RLS / gradient step on each touching axis."""
+        """One RLS / gradient step on each touching axis; surface pushed ahead on a loss."""
         for i in range(self.n):
-            if not (active[i] and f[i] > self.threshold):
+            if not active[i]:
                 continue
             p1 = (x[i] - self.xe0[i]) / LENGTH
             th = self.theta[i]
+            if f[i] <= self.threshold:
+                # no force at x: the surface is not behind x; keep k_e^, move x_e^ to x
+                if x[i] > self.xe_hat[i]:
+                    th[1] = self.ke_hat[i] * (self.xe0[i] - x[i])
+                    th[0] = self.ke_hat[i] * LENGTH
+                continue
             err = f[i] - (p1 * th[0] + th[1])
             if self.estimator == "rls":
                 P = self.P[i]
@@ -127,6 +139,12 @@ class SerajiIndirectReference(ImpedanceReference):
                 r = self.gain * dt * err / (1.0 + p1 * p1 + 1.0)  # 1 + |phi|^2
                 th[0] += r * p1
                 th[1] += r
+            # project onto [ke_min, ke_max] k_e' keeping the fit at the current point
+            k_l = th[0] / LENGTH
+            if k_l < self.lo[i] or k_l > self.hi[i]:
+                f_hat = p1 * th[0] + th[1]
+                th[0] = min(max(k_l, self.lo[i]), self.hi[i]) * LENGTH
+                th[1] = f_hat - p1 * th[0]
         self._estimates()
 
     def fill_diagnostics(self):
@@ -144,8 +162,8 @@ def options(exp) -> dict:
             "k": axis_value(o, "k", g["K"]), "xe": g["xe"], "ke": g["ke"],
             "estimator": o.get("estimator", "rls"),
             "mu": math.exp(-T / o.get("forgetting_time", 0.02)), "p0": o.get("p0", 100.0),
-            "gain": o.get("gain", 2000.0), "ke_min": o.get("ke_min", 0.02),
-            "ke_max": o.get("ke_max", 50.0)}
+            "gain": o.get("gain", 2000.0), "ke_min": o.get("ke_min", 0.1),
+            "ke_max": o.get("ke_max", 10.0)}
 
 
 def build(exp, robot) -> TaskController:
