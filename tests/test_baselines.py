@@ -82,9 +82,15 @@ def moving(v):
     return {"type": "linear", "slope": v, "offset": XE}
 
 
+# Jung's target at 300 rad/s (m = 0.33 kg, b = 200 N s/m): slower than the slider's inner
+# loop (K / Lambda = 1000 1/s), so the bound of the discrete law is what limits sigma
+JUNG = {"frequency": 300.0}
+
+
 @pytest.mark.parametrize("v", [0.01, -0.006])
 def test_zero_stiffness_impedance_error_is_b_v_on_a_moving_surface(v):
-    raw = slider_raw("jung", fd=FD, ke=KE, xe=moving(v), options={"sigma": 0.0}, duration=1.0)
+    raw = slider_raw("jung", fd=FD, ke=KE, xe=moving(v), options={**JUNG, "sigma": 0.0},
+                     duration=1.0)
     exp, traj = run(raw)
     b = float(jung.options(exp)["b"][0])
     assert FD - tail_mean(traj, "f", 0.7) == pytest.approx(b * v, rel=1e-6)
@@ -92,7 +98,8 @@ def test_zero_stiffness_impedance_error_is_b_v_on_a_moving_surface(v):
 
 def test_jung_adaptation_removes_the_ramp_error_and_rho_tracks_the_speed():
     v = 0.01
-    raw = slider_raw("jung", fd=FD, ke=KE, xe=moving(v), duration=1.0)
+    raw = slider_raw("jung", fd=FD, ke=KE, xe=moving(v), duration=1.0,
+                     options={**JUNG, "sigma_fraction": 0.5})
     exp, traj = run(raw)
     t = traj["t"]
     late = t >= 0.7
@@ -115,7 +122,7 @@ def _jung_run(raw, fraction):
 
 @pytest.mark.parametrize("fraction,stable", [(0.8, True), (1.15, False), (1.5, False)])
 def test_jung_sigma_bound_separates_convergence_from_divergence(fraction, stable):
-    raw = slider_raw("jung", fd=FD, ke=KE, xe=moving(0.01), duration=1.0)
+    raw = slider_raw("jung", fd=FD, ke=KE, xe=moving(0.01), duration=1.0, options=JUNG)
     traj = _jung_run(raw, fraction)
     t, err = traj["t"], traj["f"][:, 0] - traj["fd"][:, 0]
     early = np.abs(err[(t > 0.2) & (t < 0.4)]).max()
@@ -143,7 +150,7 @@ def test_jung_bound_formula():
 def test_lee_buss_stiffness_converges_to_k_star(ke, depth):
     xe_est = 0.0055
     raw = slider_raw("lee_buss", fd=FD, ke=ke, xe=XE, xe_est=xe_est,
-                     options={"depth": depth, "gamma": 50.0})
+                     options={"depth": depth, "gamma": 50.0})  # slow: k settles smoothly
     exp, traj = run(raw)
     x_r = xe_est + depth
     k_star = FD * ke / (ke * (x_r - XE) - FD)

@@ -33,12 +33,12 @@ SPECS = (
     OptionSpec("b", "target damping b [N s/m]; default 2 zeta sqrt(m k_e')", None,
                number(min=0.0, min_open=True)),
     OptionSpec("frequency", "contact natural frequency sqrt(k_e'/m) [rad/s] the default m "
-               "is chosen for", 300.0, number(min=0.0, min_open=True)),
+               "is chosen for", 3000.0, number(min=0.0, min_open=True)),
     OptionSpec("zeta", "damping ratio at k_e' the default b is chosen for [-]", 1.0,
                number(min=0.0, min_open=True)),
     OptionSpec("sigma", "adaptation gain sigma [-], 0 <= sigma < b T / (m + b T); "
                "default: sigma_fraction times the bound", None, number(min=0.0)),
-    OptionSpec("sigma_fraction", "default sigma as a fraction of its bound [-]", 0.5,
+    OptionSpec("sigma_fraction", "default sigma as a fraction of its bound [-]", 0.1,
                number(min=0.0, max=1.0, max_open=True)),
 )
 
@@ -94,7 +94,7 @@ def options(exp) -> dict:
     """Validated options (per-axis defaults filled in); checks the sigma bound."""
     o = _parse(KIND, SPECS, exp.controller.options)
     g = contact_gains(exp)
-    w = o.get("frequency", 300.0)
+    w = o.get("frequency", 3000.0)
     zeta = o.get("zeta", 1.0)
     m = o["m"] if "m" in o else float(np.min(g["ke"])) / w**2
     b = np.full(g["ke"].shape, o["b"]) if "b" in o else 2.0 * zeta * np.sqrt(m * g["ke"])
@@ -109,7 +109,7 @@ def options(exp) -> dict:
                               f"(m = {m:g} kg, b = {float(b.min()):g} N s/m, "
                               f"T = control_dt = {T:g} s)")
     else:
-        sigma = o.get("sigma_fraction", 0.5) * bound
+        sigma = o.get("sigma_fraction", 0.1) * bound
     return {"m": m, "b": b, "sigma": sigma, "bound": bound, "xe": g["xe"], "T": T}
 
 

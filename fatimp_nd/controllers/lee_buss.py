@@ -33,7 +33,7 @@ SPECS = (
     OptionSpec("depth", "x_r - x_e' [m], the reference's depth behind the estimated surface; "
                "default 2 max|f_d| / k_e' (twice the estimated penetration)", None,
                number(min=0.0, min_open=True)),
-    OptionSpec("gamma", "stiffness adaptation rate [1/s]", 100.0, number(min=0.0)),
+    OptionSpec("gamma", "stiffness adaptation rate [1/s]", 3000.0, number(min=0.0)),
     OptionSpec("k_max", "upper clip of k [N/m]; default 100 k0", None,
                number(min=0.0, min_open=True)),
     OptionSpec("d_min", "smallest deflection x_r - x used in the normalisation [m]", 1e-4,
@@ -82,7 +82,7 @@ def options(exp) -> dict:
                          for a in exp.force_axes])
         depth = 2.0 * fmax / g["ke"]
     return {"m": o.get("m", 0.0), "b": axis_value(o, "b", g["b"]), "k0": k0,
-            "x_ref": g["xe"] + depth, "gamma": o.get("gamma", 100.0),
+            "x_ref": g["xe"] + depth, "gamma": o.get("gamma", 3000.0),
             "k_max": axis_value(o, "k_max", 100.0 * k0), "d_min": o.get("d_min", 1e-4)}
 
 

@@ -37,7 +37,7 @@ SPECS = (
     OptionSpec("k", "target stiffness K [N/m]; default k_d / k_f", None,
                number(min=0.0, min_open=True)),
     OptionSpec("bandwidth", "integral crossover w_i [rad/s] the default delta1 is set for",
-               150.0, number(min=0.0)),
+               1000.0, number(min=0.0)),
     OptionSpec("delta1", "integral rate of d [m/(N s)]; default bandwidth / S", None,
                number(min=0.0)),
     OptionSpec("delta2", "proportional part of d [m/N]", 0.0, number(min=0.0)),
@@ -115,7 +115,7 @@ def options(exp) -> dict:
     K = axis_value(o, "k", g["K"])
     S = K * g["ke"] / (K + g["ke"])  # [N/m] static df/dx_r at the estimate
     rates = {}
-    delta1 = axis_value(o, "delta1", o.get("bandwidth", 150.0) / S)
+    delta1 = axis_value(o, "delta1", o.get("bandwidth", 1000.0) / S)
     rates["delta1"] = delta1
     rates["beta1"] = axis_value(o, "beta1", 0.1 * delta1)
     for key in ("delta2", "kp0", "alpha1", "alpha2", "ki0", "beta2"):

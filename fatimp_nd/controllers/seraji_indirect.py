@@ -46,7 +46,7 @@ SPECS = (
     OptionSpec("k", "target stiffness K [N/m]; default k_d / k_f", None,
                number(min=0.0, min_open=True)),
     OptionSpec("estimator", "\"rls\" or \"gradient\"", "rls", choice("rls", "gradient")),
-    OptionSpec("forgetting_time", "RLS forgetting time constant [s]", 0.02,
+    OptionSpec("forgetting_time", "RLS forgetting time constant [s]", 0.005,
                number(min=0.0, min_open=True)),
     OptionSpec("p0", "RLS initial covariance (times identity) [-]", 100.0,
                number(min=0.0, min_open=True)),
@@ -161,7 +161,7 @@ def options(exp) -> dict:
     return {"m": o.get("m", 0.0), "b": axis_value(o, "b", g["b"]),
             "k": axis_value(o, "k", g["K"]), "xe": g["xe"], "ke": g["ke"],
             "estimator": o.get("estimator", "rls"),
-            "mu": math.exp(-T / o.get("forgetting_time", 0.02)), "p0": o.get("p0", 100.0),
+            "mu": math.exp(-T / o.get("forgetting_time", 0.005)), "p0": o.get("p0", 100.0),
             "gain": o.get("gain", 2000.0), "ke_min": o.get("ke_min", 0.1),
             "ke_max": o.get("ke_max", 10.0)}
 
