@@ -291,7 +291,9 @@ def to_markdown(outcomes: Sequence[Outcome], command: str = "") -> str:
                     continue
                 o = by.get((s, c))
                 v = o.metrics.get("force_rms_error") if o else None
-                cells.append(f"{v / r0:.3g} x" if v is not None and r0 else "-")
+                ok = (v is not None and r0 is not None and math.isfinite(v)
+                      and math.isfinite(r0) and r0 > 0)
+                cells.append(f"{v / r0:.3g} x" if ok else "-")
             lines.append(f"| {s} | " + " | ".join(cells) + " |")
     for s in scen:
         lines += ["", f"## {s}", "",

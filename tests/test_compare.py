@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import math
 
-import numpy as np
 import pytest
 import tomli_w
 
@@ -136,4 +135,7 @@ def test_markdown_marks_failures_and_ratios():
     md = to_markdown(outs)
     assert "0.5 FAIL" in md
     assert "5 x" in md
-    assert not math.isnan(np.float64(0.1))
+    failed_fat = [Outcome("s", "fat", {"force_rms_error": math.nan, "failure": "boom"}),
+                  Outcome("s", "jung", {"force_rms_error": 0.5})]
+    md = to_markdown(failed_fat)
+    assert "nan x" not in md and "| s | - |" in md
