@@ -370,8 +370,6 @@ def compare(scenarios: Sequence[str | Path], controllers: Sequence[str] = DEFAUL
             options: Mapping[str, Mapping[str, Any]] | None = None
             ) -> tuple[list[Outcome], list[Path]]:
     """Run the comparison and write its outputs; returns the outcomes and files written."""
-    from .runner import prepare_run_dir  # noqa: F401  (same directory rules as run)
-
     paths = [Path(s) for s in scenarios]
     if not paths:
         raise ConfigError("SCENARIO", "give at least one scenario TOML file")
