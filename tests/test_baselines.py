@@ -240,3 +240,15 @@ def test_every_kind_runs_and_reports_metrics():
         exp, traj = run(raw)
         m = compute_metrics(traj, 0.1)
         assert math.isfinite(m["x"]["force_rms_error"])
+
+
+def test_motion_only_experiment_runs_with_any_kind():
+    raw = slider_raw("jung", duration=0.05, options={"frequency": 500.0})
+    raw["axes"]["x"] = {"control": "position",
+                        "desired_position": {"type": "linear", "slope": 0.1, "offset": 0.0}}
+    exp, traj = run(raw)
+    assert traj["x"][-1, 0] == pytest.approx(0.005, abs=1e-4)
+    raw["controller"]["jung"] = {"bogus": 1}
+    with pytest.raises(ConfigError) as e:
+        from_dict(raw)
+    assert e.value.path == "controller.jung.bogus"

@@ -84,5 +84,11 @@ def validate_options(exp) -> None:
 
 
 def make_controller(exp, robot):
-    """Build the controller the experiment's ``controller.kind`` names."""
+    """Build the controller the experiment's ``controller.kind`` names.
+
+    Without force axes there is no contact reference, so every kind is the same
+    motion controller.
+    """
+    if not exp.force_axes:
+        return TaskController(exp, robot)
     return CONTROLLERS[exp.controller.kind](exp, robot)

@@ -56,6 +56,7 @@ class ImpedanceReference(ContactReference):
         n = self.n
         self.m = float(m)
         self.b = b.copy()
+        self.lam = self.b / self.m if self.m > 0.0 else np.zeros(n)  # (n,) [1/s]
         self.k0 = np.asarray(k, float).copy()
         self.k = self.k0.copy()  # (n,) [N/m] current target stiffness
         self.kdot = np.zeros(n)  # (n,) [N/(m s)]
@@ -118,7 +119,7 @@ class ImpedanceReference(ContactReference):
             else:
                 self.xddot_r[:] = 0.0
         else:
-            lam = self.b / self.m  # (n,) [1/s]
+            lam = self.lam
             if new.any():
                 # Z = 0 at the first contact step: xi = xd_r - lam e - xdot
                 self.xi[new] = (self.xd_r - lam * e - xdot)[new]
