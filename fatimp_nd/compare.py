@@ -313,30 +313,36 @@ def to_markdown(outcomes: Sequence[Outcome], command: str = "") -> str:
 
 
 def plot_scenario(scenario: str, outcomes: Sequence[Outcome], path: Path) -> Path:
-    """Overlay of f(t) of every controller with f_d, and the errors below."""
+    """Overlay of f(t) of every controller with f_d; the errors, linear and log |e|, below."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
     from .results import atomic_write
 
-    fig, (a0, a1) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    fig, (a0, a1, a2) = plt.subplots(3, 1, figsize=(9, 9.5), sharex=True,
+                                     gridspec_kw={"height_ratios": [3, 2, 2]})
     ref = outcomes[0]
     a0.plot(ref.t, ref.fd, "k--", lw=1.4, label="desired $f_d$", zorder=10)
     for k, o in enumerate(outcomes):
-        lw = 1.6 if o.controller == "fat" else 0.9
-        a0.plot(o.t, o.f, color=f"C{k % 10}", lw=lw, label=o.controller)
-        a1.plot(o.t, o.f - o.fd, color=f"C{k % 10}", lw=lw)
+        lw, z = (1.6, 5) if o.controller == "fat" else (0.9, 2)  # FAT drawn on top
+        kw = {"color": f"C{k % 10}", "lw": lw, "zorder": z}
+        a0.plot(o.t, o.f, label=o.controller, **kw)
+        a1.plot(o.t, o.f - o.fd, **kw)
+        a2.semilogy(o.t, np.maximum(np.abs(o.f - o.fd), 1e-6), **kw)
     a0.set_ylabel("force $f_e$ [N]")
     a0.set_title(f"Force tracking: {scenario}")
     a0.legend(fontsize=8, ncol=2, loc="best")
     fd_max = max(float(abs(ref.fd).max()), 1.0)
     a0.set_ylim(-0.2 * fd_max, 2.0 * fd_max)
     a1.set_ylabel("$f_e - f_d$ [N]")
-    a1.set_xlabel("t [s]")
     a1.set_ylim(-0.6 * fd_max, 0.6 * fd_max)
-    for a in (a0, a1):
+    a2.set_ylabel("$|f_e - f_d|$ [N] (floor 1e-6)")
+    a2.set_ylim(1e-6, 2.0 * fd_max)
+    a2.set_xlabel("t [s]")
+    for a in (a0, a1, a2):
         a.grid(alpha=0.3)
     a1.axhline(0.0, color="k", lw=0.5)
     fig.tight_layout()
