@@ -93,6 +93,15 @@ def _register_replay(sub) -> None:
 _EXTENSIONS.append(_register_replay)
 
 
+def _register_compare(sub) -> None:
+    from .compare import register
+
+    register(sub)
+
+
+_EXTENSIONS.append(_register_compare)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fatimp`` console script; returns the exit code."""
     parser = build_parser()
