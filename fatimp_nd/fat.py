@@ -87,6 +87,13 @@ class FourierBasis:
             self._nrot = 0
         self._t = t
 
+    def reset(self) -> None:
+        """Forget the incremental-rotation state (a new run starts from exact values)."""
+        self._dt_rot = math.nan
+        self._nrot = 0
+        self._t = math.nan
+        self.update(0.0)
+
     def _set_rotation(self, dt: float) -> None:
         R = self._R
         R[:] = 0.0
@@ -184,7 +191,8 @@ class FatBank:
                    doc="W . Z per row (n_axes, 6)")
 
     def reset(self) -> None:
-        """Zero every weight (the paper starts from W = 0)."""
+        """Zero every weight (the paper starts from W = 0) and restart the basis."""
+        self.basis.reset()
         self.W[:] = 0.0
         self.Wdot[:] = 0.0
         self._coef[:] = 0.0

@@ -136,6 +136,8 @@ class TaskSpace:
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacement(model, data, fid)
         J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
+        if self.nv == 1:  # Pinocchio returns a (6,) vector for a 1-DOF model
+            J6 = J6.reshape(6, 1)
         if self._all_lin:
             self.S.dot(J6, out=self.J)
             self.J.dot(v, out=self.xdot)
@@ -150,6 +152,8 @@ class TaskSpace:
     def _fill(self, data: pin.Data) -> None:
         model, fid = self.model, self.fid
         J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # (6, nv)
+        if self.nv == 1:  # Pinocchio returns a (6,) vector for a 1-DOF model
+            J6 = J6.reshape(6, 1)
         vel = pin.getFrameVelocity(model, data, fid, _LWA).vector  # (6,)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector  # (6,)
         if self._all_lin:
