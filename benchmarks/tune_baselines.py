@@ -1,4 +1,4 @@
-"""Sweep each baseline's main knob over the scenario library (docs/results_baselines.md).
+"""Sweep each baseline's main knob over the scenario library (docs/results.md).
 
     PYTHONPATH=. python benchmarks/tune_baselines.py [KIND ...] [--noise STD] [--jobs N]
 

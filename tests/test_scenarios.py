@@ -1,5 +1,5 @@
 """Every scenario of configs/scenarios/ loads for every controller and runs; its numbers are
-the ones docs/results_baselines.md describes."""
+the ones docs/results.md describes."""
 
 from __future__ import annotations
 
