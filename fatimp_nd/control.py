@@ -222,7 +222,7 @@ class TaskController:
         Per-axis arithmetic is done on Python floats (numpy calls cost ~0.3 us each at
         this size); the arrays the log and the inner law read are filled once.
         """
-        ts, dt, m = self.ts, self.dt, self.m
+        ts, dt = self.ts, self.dt
         data = ts.update(q, v)
         self._q[:] = q
         self._v[:] = v
@@ -286,7 +286,6 @@ class TaskController:
         self.xdot_r[:] = vr
         self.xddot_r[:] = ar
         np.subtract(ts.xdot, self.xdot_r, out=self.Z)
-        del m
         return self._inner(data, f_meas)
 
     def _phases(self, t: float, f: list) -> None:
