@@ -173,6 +173,15 @@ def choice(*choices: str) -> Callable[[Any, str], str]:
     return _check
 
 
+#: the shared first-order target's inertia and damping options (most baselines)
+TARGET_M = OptionSpec("m", "target inertia [kg]; 0 = first-order target", 0.0,
+                      number(min=0.0))
+TARGET_B = OptionSpec("b", "target damping [N s/m]; default b_d / k_f", None,
+                      number(min=0.0, min_open=True))
+TARGET_K = OptionSpec("k", "target stiffness K [N/m]; default k_d / k_f", None,
+                      number(min=0.0, min_open=True))
+
+
 def parse_options(kind: str, specs: tuple[OptionSpec, ...], options: Mapping[str, Any]
                   ) -> dict[str, Any]:
     """Validate a ``[controller.<kind>]`` table; unknown keys and bad values are ConfigError.

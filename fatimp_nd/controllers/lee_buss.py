@@ -20,14 +20,21 @@ from __future__ import annotations
 import numpy as np
 
 from ..control import TaskController
-from .base import ImpedanceReference, OptionSpec, axis_value, contact_gains, number
+from .base import (
+    TARGET_B,
+    TARGET_M,
+    ImpedanceReference,
+    OptionSpec,
+    axis_value,
+    contact_gains,
+    number,
+)
 from .base import parse_options as _parse
 
 KIND = "lee_buss"
 SPECS = (
-    OptionSpec("m", "target inertia [kg]; 0 = first-order target", 0.0, number(min=0.0)),
-    OptionSpec("b", "target damping [N s/m]; default b_d / k_f", None,
-               number(min=0.0, min_open=True)),
+    TARGET_M,
+    TARGET_B,
     OptionSpec("k0", "initial target stiffness [N/m]; default k_d / k_f", None,
                number(min=0.0, min_open=True)),
     OptionSpec("depth", "x_r - x_e' [m], the reference's depth behind the estimated surface; "

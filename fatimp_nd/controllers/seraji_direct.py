@@ -25,17 +25,24 @@ from __future__ import annotations
 import numpy as np
 
 from ..control import TaskController
-from .base import ImpedanceReference, OptionSpec, axis_value, contact_gains, number
+from .base import (
+    TARGET_B,
+    TARGET_K,
+    TARGET_M,
+    ImpedanceReference,
+    OptionSpec,
+    axis_value,
+    contact_gains,
+    number,
+)
 from .base import parse_options as _parse
 
 KIND = "seraji_direct"
 _RATES = ("delta1", "delta2", "kp0", "alpha1", "alpha2", "ki0", "beta1", "beta2")
 SPECS = (
-    OptionSpec("m", "target inertia [kg]; 0 = first-order target", 0.0, number(min=0.0)),
-    OptionSpec("b", "target damping [N s/m]; default b_d / k_f", None,
-               number(min=0.0, min_open=True)),
-    OptionSpec("k", "target stiffness K [N/m]; default k_d / k_f", None,
-               number(min=0.0, min_open=True)),
+    TARGET_M,
+    TARGET_B,
+    TARGET_K,
     OptionSpec("bandwidth", "integral crossover w_i [rad/s] the default delta1 is set for",
                1000.0, number(min=0.0)),
     OptionSpec("delta1", "integral rate of d [m/(N s)]; default bandwidth / S", None,

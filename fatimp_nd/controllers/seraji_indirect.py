@@ -34,17 +34,25 @@ import math
 import numpy as np
 
 from ..control import TaskController
-from .base import ImpedanceReference, OptionSpec, axis_value, choice, contact_gains, number
+from .base import (
+    TARGET_B,
+    TARGET_K,
+    TARGET_M,
+    ImpedanceReference,
+    OptionSpec,
+    axis_value,
+    choice,
+    contact_gains,
+    number,
+)
 from .base import parse_options as _parse
 
 KIND = "seraji_indirect"
 LENGTH = 1e-3  # [m] regressor scale L
 SPECS = (
-    OptionSpec("m", "target inertia [kg]; 0 = first-order target", 0.0, number(min=0.0)),
-    OptionSpec("b", "target damping [N s/m]; default b_d / k_f", None,
-               number(min=0.0, min_open=True)),
-    OptionSpec("k", "target stiffness K [N/m]; default k_d / k_f", None,
-               number(min=0.0, min_open=True)),
+    TARGET_M,
+    TARGET_B,
+    TARGET_K,
     OptionSpec("estimator", "\"rls\" or \"gradient\"", "rls", choice("rls", "gradient")),
     OptionSpec("forgetting_time", "RLS forgetting time constant [s]", 0.005,
                number(min=0.0, min_open=True)),
