@@ -83,6 +83,8 @@ def build_robot(exp: Experiment) -> RobotModel:
     except FrameError as e:
         if e.name in r.lock_joints:
             raise ConfigError("robot.lock_joints", str(e)) from None
+        if r.name is not None and e.name == r.name:
+            raise ConfigError("robot.name", str(e)) from None
         raise
 
 

@@ -213,3 +213,13 @@ def test_defaults_are_documented():
     for key in config.TOP_KEYS:
         assert f"`{key}`" in doc or f"[{key}]" in doc, key
     assert math.isinf(config.MetricsConfig().window_end)
+
+
+def test_unknown_robot_name_names_key_and_file(tmp_path, capsys):
+    src = (CONFIGS / "finger_case1.toml").read_text()
+    p = tmp_path / "bad.toml"
+    p.write_text(src.replace('urdf = "../urdf/finger2dof.urdf"', 'name = "pandaa"'))
+    assert main(["run", str(p), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err_out = capsys.readouterr().err
+    assert err_out.count("\n") == 1
+    assert "bad.toml: 'robot.name'" in err_out and "did you mean 'panda'" in err_out
