@@ -125,6 +125,7 @@ class TaskController:
         self._vf = np.zeros(n)
         self._ff = np.zeros(n)
         self._fil = self.force_idx.tolist()
+        self._float_cref = hasattr(self.cref, "step_lists")
         self._xd, self._xd_d, self._xd_dd = [0.0] * m, [0.0] * m, [0.0] * m
         self._e, self._edot, self._ef = [0.0] * m, [0.0] * m, [0.0] * m
         self._ffl, self._fdl, self._fd_dl, self._fd_ddl = ([0.0] * n for _ in range(4))
@@ -268,15 +269,21 @@ class TaskController:
                 ts_k = self._t_start[k]
                 tau_c[k] = (t - ts_k if t > ts_k else 0.0) if self.time_origin == "contact" \
                     else t
-            self._xf[:] = [x[i] for i in fil]
-            self._vf[:] = [xdot[i] for i in fil]
-            self._ff[:] = ff
-            self.fdot[:] = fdot
-            self.fd_d[:] = fd_d
-            self.fd_dd[:] = fd_dd
-            cr.step(t, tau_c, self._xf, self._vf, self._ff, self.fdot, self.fd, self.fd_d,
-                    self.fd_dd, self.in_contact, self.feedforward, dt)
-            cvr, car = cr.xdot_r.tolist(), cr.xddot_r.tolist()
+            xf = [x[i] for i in fil]
+            vf = [xdot[i] for i in fil]
+            if self._float_cref:  # the reference takes floats: no array round trip
+                cvr, car = cr.step_lists(t, tau_c.tolist(), xf, vf, ff, fdot, fd, fd_d, fd_dd,
+                                         self._ic, self.feedforward, dt)
+            else:
+                self._xf[:] = xf
+                self._vf[:] = vf
+                self._ff[:] = ff
+                self.fdot[:] = fdot
+                self.fd_d[:] = fd_d
+                self.fd_dd[:] = fd_dd
+                cr.step(t, tau_c, self._xf, self._vf, self._ff, self.fdot, self.fd, self.fd_d,
+                        self.fd_dd, self.in_contact, self.feedforward, dt)
+                cvr, car = cr.xdot_r.tolist(), cr.xddot_r.tolist()
             sl, sdl = self._s, self._sd
             for k, i in enumerate(fil):
                 s_, sd_ = sl[k], sdl[k]

@@ -172,12 +172,21 @@ class FatContactTarget(ContactReference):
 
     def step(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, in_contact, feedforward, dt):
         """Eq. (31) reference and eq. (20) update; see :class:`ContactReference`."""
+        vr, ar = self.step_lists(t, tau.tolist(), x.tolist(), xdot.tolist(), f.tolist(),
+                                 fdot.tolist(), fd.tolist(), fd_d.tolist(), fd_dd.tolist(),
+                                 in_contact.tolist(), feedforward, dt)
+        self.xdot_r[:] = vr
+        self.xddot_r[:] = ar
+
+    def step_lists(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, ic, feedforward, dt):
+        """:meth:`step` on float lists; returns the lists (xdot_r, xddot_r), reused.
+
+        The controller calls this form (it holds the per-axis values as floats); the
+        arrays ``xdot_r``, ``xddot_r`` are then not updated, ``diag`` is.
+        """
         bank, n = self.bank, self.n
         b, k, kf, xe, ike = self._b, self._k, self._kf, self._xe, self._ike
         e_f, om, vr, ar, act = self._e_f, self._omega, self._vr, self._ar, self._act
-        x, xdot, f, fdot = x.tolist(), xdot.tolist(), f.tolist(), fdot.tolist()
-        fd, fd_d, fd_dd = fd.tolist(), fd_d.tolist(), fd_dd.tolist()
-        ic = in_contact.tolist()
         for i in range(n):
             e_f[i] = f[i] - fd[i]
             act[i] = ic[i] and (f[i] > self.threshold if self.freeze else True)
@@ -203,14 +212,13 @@ class FatContactTarget(ContactReference):
                 ar[i] = -(k[i] * xdot[i] + od + kf[i] * edf) / b[i]
             else:
                 ar[i] = 0.0
-        self.xdot_r[:] = vr
-        self.xddot_r[:] = ar
         bank.integrate(dt)
         d = self.diag
         d["g_hat"][:] = g
         d["gdot_hat"][:] = gd
         d["dke_hat"][:] = dk
         d["omega"][:] = om
+        return vr, ar
 
 
 def make_fat_target(axes, threshold: float) -> FatContactTarget:
