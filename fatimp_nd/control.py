@@ -95,9 +95,6 @@ class TaskController:
         self.xd = np.zeros(m)
         self.xd_d = np.zeros(m)
         self.xd_dd = np.zeros(m)
-        self.e = np.zeros(m)
-        self.edot = np.zeros(m)
-        self.e_f = np.zeros(m)  # free-space force error (force axes, f - f_d)
         self.xdot_r = np.zeros(m)
         self.xddot_r = np.zeros(m)
         self.Z = np.zeros(m)
@@ -113,14 +110,11 @@ class TaskController:
         self.fd = np.zeros(n)
         self.fd_d = np.zeros(n)
         self.fd_dd = np.zeros(n)
-        self.f_filt = np.zeros(n)
         self.fdot = np.zeros(n)
         self.in_contact = np.zeros(n, dtype=bool)
         self.t_start = np.full(n, math.inf)
         self.tau_c = np.zeros(n)
         self.phase = np.zeros(n, dtype=int)
-        self.s = np.zeros(n)
-        self.sdot = np.zeros(n)
         self._xf = np.zeros(n)
         self._vf = np.zeros(n)
         self._ff = np.zeros(n)
@@ -197,7 +191,6 @@ class TaskController:
         self.in_contact[:] = False
         self.t_start[:] = math.inf
         self.phase[:] = PHASE_FREE
-        self.f_filt[:] = 0.0
         self.fdot[:] = 0.0
         n = self.n_f
         self._ic = [False] * n

@@ -63,12 +63,3 @@ class Environment:
             else:
                 f[i] = 0.0
         return f
-
-    def truth(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Surface positions and stiffnesses (m,) at t (nan where an axis has no surface)."""
-        xe = np.full(self.m, np.nan)
-        ke = np.full(self.m, np.nan)
-        for s in self.surfaces:
-            xe[s.axis] = s.position.value(t)
-            ke[s.axis] = s.stiffness.value(t)
-        return xe, ke

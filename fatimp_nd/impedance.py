@@ -52,13 +52,6 @@ class FreeSpaceTarget:
         self._ef = [0.0] * m  # e~ per axis [m/s]
         self._vr = [0.0] * m
         self._ar = [0.0] * m
-        self.xdot_r = np.zeros(m)
-        self.xddot_r = np.zeros(m)
-
-    @property
-    def ef_filt(self) -> np.ndarray:
-        """The filtered force error e~ (m,) [m/s]."""
-        return np.array(self._ef)
 
     def reset(self) -> None:
         """Zero the force-error filter."""
@@ -76,14 +69,6 @@ class FreeSpaceTarget:
             ar[i] = xd_dd[i] - lam[i] * edot[i] - fdot
             ef[i] += fdot * dt
         return vr, ar
-
-    def step(self, e: np.ndarray, edot: np.ndarray, xd_d: np.ndarray, xd_dd: np.ndarray,
-             e_f: np.ndarray, dt: float) -> None:
-        """Fill xdot_r, xddot_r (m,) and advance the filter by dt [s]."""
-        vr, ar = self.step_lists(e.tolist(), edot.tolist(), xd_d.tolist(), xd_dd.tolist(),
-                                 e_f.tolist(), dt)
-        self.xdot_r[:] = vr
-        self.xddot_r[:] = ar
 
 
 class ContactReference(ABC):

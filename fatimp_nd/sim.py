@@ -16,7 +16,6 @@ goes non-finite or a joint leaves its limits by more than the configured margin.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -63,14 +62,6 @@ class ForceSensor:
         else:
             self.out += self.alpha * (raw - self.out)
         return self.out
-
-
-@dataclass
-class Plant:
-    """The simulated robot: model, its own Data and task space for the contact point."""
-
-    robot: RobotModel
-    ts: TaskSpace
 
 
 def build_robot(exp: Experiment) -> RobotModel:
@@ -291,11 +282,6 @@ class Simulator:
                 counters[name] = getattr(ctrl, name)
         log.finish(k_log, failure, **counters)
         return log
-
-
-def robot_is_continuous(robot: RobotModel) -> bool:
-    """True when the model has continuous joints (nq > nv)."""
-    return robot.nq != robot.nv
 
 
 def simulate(exp: Experiment, progress=None) -> Trajectory:

@@ -236,10 +236,6 @@ class TaskSpace:
                          -0.5 * dw2 + k * rrw2 + c * (drw2 + rdw2))
 
     # ----------------------------------------------------------------- helpers
-    def task_to_world_force(self, f: np.ndarray) -> np.ndarray:
-        """Map a task-space force/torque (m,) to a world-aligned wrench (6,)."""
-        return self.S.T @ f
-
     def coordinates(self, q: np.ndarray) -> np.ndarray:
         """Task coordinates (m,) at q (allocates; not for the hot path)."""
         self.update_kinematics(q, np.zeros(self.nv))
