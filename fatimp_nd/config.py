@@ -302,8 +302,6 @@ def from_dict(raw: Mapping[str, Any], source: Path | None = None) -> Experiment:
     controller = _controller(raw.get("controller", {}), len(task.axes))
     sensor = _sensor(raw.get("sensor", {}))
     metrics = _metrics(raw.get("metrics", {}), sim.duration)
-    if not any(a.is_force for a in task.axes) and "contact" in raw:
-        pass  # a pure motion task may still carry a [contact] table; it is unused
     exp = Experiment(
         name=name, description=description, source=source, simulation=sim, robot=robot,
         task=task, contact=contact, controller=controller, sensor=sensor, metrics=metrics,
