@@ -18,7 +18,7 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -26,11 +26,11 @@ import pinocchio as pin
 import fatimp_nd.controllers as controllers
 
 from .admittance import AdmittanceController
-from .config import ControllerConfig, Experiment
+from .config import AxisConfig, ControllerConfig, Experiment
 from .control import InnerLaw, PhaseSwitch, Posture, TaskController
 from .controllers.reference import ContactReference
 from .environment import Environment, Surface
-from .exceptions import ConfigError, FrameError, RobotError
+from .exceptions import ArgumentError, ConfigError, FrameError, RobotError
 from .free_space import FreeSpaceTarget
 from .plant import LinkPerturbation, Plant
 from .plant_mujoco import MujocoPlant
@@ -40,6 +40,9 @@ from .sensor import ForceSensor, delay_steps
 from .servo import AdmittanceConfig, JointServo, check_free_space, velocity_limits
 from .task_space import TaskSpace, rpy_matrix
 from .urdf_check import check_model, checked_urdf
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .profiles import Profile
 
 
 @dataclass
@@ -330,6 +333,7 @@ def _mujoco_plant(exp: Experiment, robot: RobotModel, ts: TaskSpace, env: Enviro
     :func:`plant_robot` built ``robot`` from.
     """
     pc = exp.plant
+    assert pc is not None and pc.mujoco is not None  # make_plant: engine = "mujoco" (config)
     for a in exp.task.axes:
         sc = a.surface if a.is_force else None
         for key in ("hunt_crossley", "viscous_friction"):
@@ -337,7 +341,9 @@ def _mujoco_plant(exp: Experiment, robot: RobotModel, ts: TaskSpace, env: Enviro
                 raise ConfigError(f"axes.{a.name}.environment.{key}", "is not modelled by "
                                   "the MuJoCo plant (plant.engine = \"mujoco\"); set it to 0 "
                                   "or use the Pinocchio plant")
-    source = Path(pc.urdf if pc.urdf is not None else robot.urdf_path)
+    urdf = pc.urdf if pc.urdf is not None else robot.urdf_path
+    assert urdf is not None  # plant_robot built ``robot`` from a URDF
+    source = Path(urdf)
     text = perturbed_urdf(checked_urdf(source)[0], source, pc)  # as plant_robot
     try:
         return MujocoPlant(robot, ts, env, exp.simulation.dt, text, pc.mujoco,
@@ -392,6 +398,8 @@ def solve_q0(exp: Experiment, robot: RobotModel, q_first: np.ndarray) -> np.ndar
     best residual and any joint whose URDF range is empty (lower = upper).
     """
     ik = exp.robot.q0_ik
+    if ik is None:
+        raise ArgumentError("solve_q0: the experiment has no robot.q0_ik")
     frame = ik.get("frame", exp.task.frame)
     try:
         robot.frame_id(frame)
@@ -492,10 +500,10 @@ def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
         Lam = np.linalg.inv(J @ Minv @ J.T)
         Jsharp_T = Lam @ J @ Minv  # (m, nv) dynamically consistent J^{#T}
         g = pin.computeGeneralizedGravity(model, data, q)
-        kM = max(kM, np.linalg.norm(Lam, 2))
+        kM = max(kM, float(np.linalg.norm(Lam, 2)))
         if lower:
             kL = min(kL, float(np.linalg.eigvalsh(0.5 * (Lam + Lam.T))[0]))
-        kG = max(kG, np.linalg.norm(Jsharp_T @ g))
+        kG = max(kG, float(np.linalg.norm(Jsharp_T @ g)))
         # C_x xdot = Jsharp^T (C v) - Lam Jdot v, quadratic in v: sample unit task velocities
         for _k in range(3):
             xd = rng.standard_normal(ts.m)
@@ -504,7 +512,7 @@ def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
             ts.update_kinematics(q, v)
             cv = pin.nonLinearEffects(model, data, q, v) - g
             mu = Jsharp_T @ cv - Lam @ ts.Jdv
-            kC = max(kC, np.linalg.norm(mu))  # |C_x(q, xdot) xdot| with |xdot| = 1
+            kC = max(kC, float(np.linalg.norm(mu)))  # |C_x(q, xdot) xdot| with |xdot| = 1
     return (kM, kC, kG, kL) if lower else (kM, kC, kG)
 
 
@@ -526,6 +534,12 @@ def task_space(exp: Experiment, robot: RobotModel) -> TaskSpace:
 def _per_axis(v: Any, m: int) -> np.ndarray:
     a = np.asarray(v, dtype=float)
     return np.full(m, float(a)) if a.ndim == 0 else a
+
+
+def _desired_force(a: AxisConfig) -> Profile:
+    """A force axis' f_d(t) [N]."""
+    assert a.desired_force is not None  # a force axis has one (config)
+    return a.desired_force
 
 
 def posture(exp: Experiment, robot: RobotModel) -> Posture:
@@ -563,7 +577,7 @@ def robust_gains(exp: Experiment, robot: RobotModel, ts: TaskSpace
     m = ts.m
     given = (cc.K1, cc.K2, cc.K3)
     sampled = cc.delta_z == "sampled"
-    bounds = None
+    bounds: tuple[float, ...] = ()  # auto_bounds' values, sampled if one is "auto"
     if any(v == "auto" for v in given) or (sampled and cc.lambda_min == "auto"):
         r = exp.robot
         q0 = configuration(r.q0, robot, "robot.q0") if r.q0 is not None else robot.neutral()
@@ -575,8 +589,8 @@ def robust_gains(exp: Experiment, robot: RobotModel, ts: TaskSpace
            for i, v in enumerate(given)]
     lam_low = math.nan
     if sampled:
-        lam_low = (cc.lambda_min if cc.lambda_min != "auto"
-                   else bounds[3] / cc.auto_margin)
+        lm = cc.lambda_min  # [kg] or "auto"
+        lam_low = float(lm) if lm != "auto" else bounds[3] / cc.auto_margin
         if not lam_low > 0.0 or not math.isfinite(lam_low):
             raise ConfigError("controller.lambda_min", "no configuration sampled in the box "
                               "robot.q0 +- controller.auto_radius is far enough from a "
@@ -665,19 +679,20 @@ def auto_gains(exp: Experiment, robot: RobotModel, q0: np.ndarray | None = None)
     for i, a in enumerate(exp.task.axes):
         if not a.is_force:
             continue
-        ke = a.contact.ke_estimate
+        con, fdes = a.contact, _desired_force(a)
+        assert con is not None  # a force axis has its contact gains (config)
+        ke = con.ke_estimate
         m_held = float(Lam[i, i])  # the inertia along axis i with the other axes held
         t_mode = 2.0 * math.pi * math.sqrt(m_held / ke)
         va = abs(a.desired_position.eval(c.time)[1]) if a.desired_position is not None else 0.0
-        fd = abs(a.desired_force.value(c.time + t_mode))
+        fd = abs(fdes.value(c.time + t_mode))
         t_build = fd / (ke * va) if va > 0 else 0.0
         # the blend's largest acceleration, 1.875 dv / T (smoothstep5), times Lambda_ii must
         # not exceed the largest desired force: dv the jump from the approach speed to the
         # contact reference's first velocity, k_d |x_e' - x_d(t_c)| / b_d (eq. 1, e_f = 0)
-        con = a.contact
         xd_c = a.desired_position.value(c.time) if a.desired_position is not None else 0.0
         dv = va + con.k_d * abs(con.xe_estimate - xd_c) / con.b_d
-        f_ref = max(abs(a.desired_force.value(t)) for t in
+        f_ref = max(abs(fdes.value(t)) for t in
                     np.linspace(c.time, exp.simulation.duration, 200))
         t_push = 1.875 * m_held * dv / f_ref if f_ref > 0 else 0.0
         blend[a.name] = (t_mode, t_build, t_push)
@@ -723,7 +738,8 @@ def resolve_auto(exp: Experiment, robot: RobotModel, q0: np.ndarray | None = Non
                             contact=replace(c, blend_time=blend))
 
 
-def inner_law(cc: ControllerConfig, m: int, robust: tuple | None,
+def inner_law(cc: ControllerConfig, m: int,
+              robust: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None,
               control_dt: float = math.nan) -> InnerLaw:
     """The inner law of ``[controller]`` for m task axes (robust: its K1..K3, lambda_low).
 
@@ -732,10 +748,12 @@ def inner_law(cc: ControllerConfig, m: int, robust: tuple | None,
     """
     K = _per_axis(cc.K, m)  # (m,) diagonal, or (m, m) full ("auto", model-based)
     K1 = K2 = K3 = inv_g = None
-    delta_z = cc.delta_z
+    sampled = cc.delta_z == "sampled"
+    # [m/s] the fixed boundary layer; nan: the sampled one (only the robust law has either)
+    delta_z = math.nan if sampled else float(cc.delta_z)
     if robust is not None:
         K1, K2, K3, lam_low = robust
-        if delta_z == "sampled":
+        if sampled:
             g = cc.loop_gain * lam_low / control_dt - K  # (m,) [N s/m]
             if (g <= 0.0).any():
                 budget = cc.loop_gain * lam_low / control_dt
@@ -745,7 +763,6 @@ def inner_law(cc: ControllerConfig, m: int, robust: tuple | None,
                                   f"(lambda_low = {lam_low:.4g} kg, control_dt = "
                                   f"{control_dt:g} s); e.g. K = {0.2 * budget:.3g}")
             inv_g = 1.0 / g
-            delta_z = math.nan
     return InnerLaw(cc.mode, K, K1, K2, K3, delta_z,
                     cc.xddot_r != "zero", cc.force_derivative_cutoff,
                     cc.singularity.cond_max, cc.singularity.damping, inv_g,
@@ -789,7 +806,7 @@ def make_controller(exp: Experiment, robot: RobotModel,
     c = exp.contact
     robust = robust_gains(exp, robot, ts) if cc.mode == "robust" else None
     return cls(robot, ts, free, [a.desired_position for a in ax], force,
-               [ax[i].desired_force for i in force], reference,
+               [_desired_force(ax[i]) for i in force], reference,
                PhaseSwitch(c.detection, c.time, c.threshold, c.blend_time),
                inner_law(cc, ts.m, robust, exp.simulation.control_dt), posture(exp, robot),
                exp.simulation.control_dt)

@@ -32,15 +32,21 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from .controllers.reference import ContactReference
+from .exceptions import ArgumentError
 from .free_space import FreeSpaceTarget
 from .profiles import Profile
 from .robot import RobotModel
 from .task_space import TaskSpace
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .kernels.layout import Layout
+    from .kernels.workspace import Workspace
 
 PHASE_FREE, PHASE_BLEND, PHASE_CONTACT = 0, 1, 2
 
@@ -182,7 +188,7 @@ class TaskController:
         self.kd_post = posture.kd if posture is not None else np.zeros(nv)
         self.posture_on = nv > m and bool(self.kp_post.any() or self.kd_post.any())
         self._q_post_cfg = posture.q if posture is not None else None
-        self._ws = None
+        self._ws: Workspace  # built by reset() (_standalone), replaced by attach()
         self.reset()
 
     def reset(self) -> None:
@@ -196,11 +202,10 @@ class TaskController:
         if self.cref is not None:
             self.cref.reset()
         self._q_post = None if self._q_post_cfg is None else self._q_post_cfg.copy()
-        self._ws = None
         self._standalone()
 
     # ------------------------------------------------------------------ kernels
-    def pack(self, lay) -> None:
+    def pack(self, lay: Layout) -> None:
         """Declare the controller's blocks, its initial state and its contact reference
         in a workspace layout (:mod:`fatimp_nd.kernels`); the state packed is the reset
         one. The controller's pin.Data is ``ts.data`` (:meth:`point`).
@@ -277,23 +282,24 @@ class TaskController:
         if nf:
             from .kernels.control import KIND_PYTHON
 
-            if self.cref.kernel_id() is None:  # a Python reference: the kernels wait for it
+            cref = self._reference()
+            if cref.kernel_id() is None:  # a Python reference: the kernels wait for it
                 lay.set("KIND", KIND_PYTHON)
-                lay.set("DIAGW", len(self.cref.diagnostics))
-                lay.block("REFS", len(self.cref.diagnostics) * nf)
+                lay.set("DIAGW", len(cref.diagnostics))
+                lay.block("REFS", len(cref.diagnostics) * nf)
             else:
-                self.cref.pack(lay)
+                cref.pack(lay)
         else:
             from .kernels.control import KIND_NONE
 
             lay.set("KIND", KIND_NONE)
             lay.set("DIAGW", 0)
 
-    def point(self, lay) -> dict:
+    def point(self, lay: Layout) -> dict:
         """The addresses of the controller's pin.Data members (``ts.data``)."""
         return self.ts.point(lay, "ctrl")
 
-    def attach(self, ws) -> None:
+    def attach(self, ws: Workspace) -> None:
         """Make the controller's public arrays (and its task space's, its reference's)
         views of a built workspace: the kernels update them in place.
         """
@@ -314,10 +320,10 @@ class TaskController:
         self._q, self._v, self._fm = ws.view("Q"), ws.view("V"), ws.view("FMEAS")
         self.ts.attach(ws, "ctrl")
         self.z_integral = ws.view("ZINT") if self.law.integral > 0.0 else None  # (m,) int Z dt
-        if nf and self.cref.kernel_id() is not None:
-            self.cref.attach(ws)
+        if nf and self._reference().kernel_id() is not None:
+            self._reference().attach(ws)
 
-    def _standalone(self):
+    def _standalone(self) -> Workspace:
         """This controller's own workspace (its Data, its reference), built and attached."""
         from .kernels import layout, workspace
 
@@ -402,6 +408,7 @@ class TaskController:
         ws, fil = self._ws, self.force_idx
         cx, cxd = ws.view("CX"), ws.view("CXDOT")
         cref = self.cref
+        assert cref is not None  # NEED_REF: pack declared a Python reference (_reference)
         cref.step(t, ws.view("TAUC"), cx[fil], cxd[fil], ws.view("FF"), ws.view("FDOT"),
                   ws.view("FD"), ws.view("FDD"), ws.view("FDDD"), self.in_contact,
                   self.feedforward, self.dt)
@@ -411,6 +418,12 @@ class TaskController:
         n = self.n_f
         for i, name in enumerate(cref.diagnostics):
             d[i * n:(i + 1) * n] = cref.diag[name]
+
+    def _reference(self) -> ContactReference:
+        """The contact reference, which force axes need (``reference`` given)."""
+        if self.cref is None:
+            raise ArgumentError(f"{self.n_f} force axes need a contact reference; got None")
+        return self.cref
 
 
 def _slots():

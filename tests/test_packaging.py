@@ -165,8 +165,27 @@ def test_benchmark_help_starts_nothing_long(script, benchmark_help):
     assert stdout.lstrip().startswith("usage:")
 
 
+def test_no_package_module_is_exempt_from_mypy():
+    """Every fatimp_nd module is checked with the [tool.mypy] settings: no override of
+    ours (a "fatimp_nd..." module pattern) silences errors, nor a file-level comment
+    (``# mypy: ignore-errors``, a ``# type: ignore`` before the code), so
+    :func:`test_mypy_is_clean` covers the whole package."""
+    cfg = PYPROJECT["tool"]["mypy"]
+    silencing = {"ignore_errors", "disable_error_code", "follow_imports"}
+    assert not silencing & cfg.keys(), sorted(silencing & cfg.keys())
+    for o in cfg.get("overrides", []):
+        mods = [o["module"]] if isinstance(o["module"], str) else o["module"]
+        ours = [m for m in mods if m.split(".")[0] == "fatimp_nd"]
+        assert not (ours and silencing & o.keys()), (ours, sorted(silencing & o.keys()))
+    for path in sorted((ROOT / "fatimp_nd").rglob("*.py")):
+        text = path.read_text()
+        head = text.split("\n\n", 1)[0]  # the first paragraph: before any code
+        assert "ignore-errors" not in text and "# type: ignore" not in head, path
+
+
 @pytest.mark.slow
 def test_mypy_is_clean():
+    """``mypy --no-incremental`` (the [tool.mypy] settings) exits 0 on the whole package."""
     pytest.importorskip("mypy")
     out = subprocess.run([sys.executable, "-m", "mypy", "--no-incremental"], cwd=ROOT,
                          capture_output=True, text=True, timeout=600)

@@ -44,9 +44,9 @@ operations), :class:`FatContactTarget`, the ``[fat]`` settings
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -63,6 +63,10 @@ from ..validate import (
 )
 from .reference import ContactReference, OptionSpec, ReferenceSetup, choice, parse_options
 
+if TYPE_CHECKING:  # pragma: no cover
+    from ..kernels.layout import Layout
+    from ..kernels.workspace import Workspace
+
 KIND = "fat"
 #: Row names in ``W`` and in the config's ``[fat.rates]`` table.
 RATE_NAMES = ("kxd", "kx", "kdd", "kd", "kxx", "k")
@@ -74,7 +78,20 @@ def _kernels():
     return layout, sim, slots, workspace
 
 
-class FourierBasis:
+class _Attached:
+    """A part whose state lives in a kernel workspace, attached in its ``__init__``."""
+
+    _ws: Workspace | None
+
+    @property
+    def _work(self) -> Workspace:
+        """The attached workspace (``_ws``; None only inside ``__init__``, before attach)."""
+        if self._ws is None:
+            raise RuntimeError(f"internal error: {type(self).__name__} has no workspace yet")
+        return self._ws
+
+
+class FourierBasis(_Attached):
     """Z(t) and Zdot(t) of the first ``n_terms`` Fourier terms with period T [s].
 
     The harmonics come from one cos/sin pair and the angle-addition recurrence; when t
@@ -108,7 +125,7 @@ class FourierBasis:
         self.update(0.0)
 
     # ------------------------------------------------------------ kernels
-    def pack(self, lay) -> None:
+    def pack(self, lay: Layout) -> None:
         """The basis' blocks (ZZD, ROTC, ROTS) and scalars, in their current state."""
         t, dtr, nrot, zzd, c, s = self._state if self._ws is None else (
             self._t, self._dt_rot, self._nrot, self.ZZd, self._rotc, self._rots)
@@ -123,7 +140,7 @@ class FourierBasis:
         lay.block("ROTC", c)
         lay.block("ROTS", s)
 
-    def attach(self, ws) -> None:
+    def attach(self, ws: Workspace) -> None:
         """Z, Zd, ZZd as views of the workspace (the kernels update them in place)."""
         self._ws = ws
         self.ZZd = ws.view("ZZD", (self.n, 2))  # columns Z, Zdot
@@ -133,23 +150,23 @@ class FourierBasis:
 
     @property
     def _t(self) -> float:
-        return self._ws.sc("TPREV")
+        return self._work.sc("TPREV")
 
     @property
     def _dt_rot(self) -> float:
-        return self._ws.sc("DTROT")
+        return self._work.sc("DTROT")
 
     @property
     def _nrot(self) -> int:
-        return int(self._ws.iw[_kernels()[2].NROT])
+        return int(self._work.iw[_kernels()[2].NROT])
 
     def update(self, t: float) -> None:
         """Fill ``Z`` and ``Zd`` at time t [s] (``kernels.fat.basis_update``)."""
-        self._ws.call(_kernels()[1].E_BASIS, t=t)
+        self._work.call(_kernels()[1].E_BASIS, t=t)
 
     def reset(self) -> None:
         """Forget the incremental-rotation state (a new run starts from exact values)."""
-        ws = self._ws
+        ws = self._work
         sl = _kernels()[2]
         ws.w[ws.lay.off["SC"] + sl.S_TPREV] = math.nan
         ws.w[ws.lay.off["SC"] + sl.S_DTROT] = math.nan
@@ -158,10 +175,10 @@ class FourierBasis:
 
     def _exact(self, t: float) -> None:
         """Z and Zd at t from cos/sin (``kernels.fat.basis_exact``)."""
-        self._ws.call(_kernels()[1].E_BASIS_EXACT, t=t)
+        self._work.call(_kernels()[1].E_BASIS_EXACT, t=t)
 
 
-class FatBank:
+class FatBank(_Attached):
     """FAT estimators for ``n_axes`` force axes, updated together (eq. 20).
 
     The weights (n_axes, 6, n_terms), their rates and the estimates live in a kernel
@@ -214,7 +231,7 @@ class FatBank:
         self.attach(workspace.Workspace(lay))
 
     # ------------------------------------------------------------ kernels
-    def pack(self, lay) -> None:
+    def pack(self, lay: Layout) -> None:
         """The bank's blocks and flags (the basis' too), in their current state."""
         na, n = self.n_axes, self.basis.n
         self.basis.pack(lay)
@@ -233,7 +250,7 @@ class FatBank:
         for name in ("G", "GD", "DK", "GDOT", "GDDOT", "DKDOT"):
             lay.block(name, ws.view(name) if ws else na)
 
-    def attach(self, ws) -> None:
+    def attach(self, ws: Workspace) -> None:
         """Weights, rates and estimates as views of the workspace (and the basis')."""
         na, n = self.n_axes, self.basis.n
         self._ws = ws
@@ -264,11 +281,11 @@ class FatBank:
         for a in (self.W, self.Wdot, self._wz, self._g, self._gd, self._dk, self._gdot,
                   self._gddot, self._dkdot):
             a[...] = 0.0
-        self._ws.view("COEF")[:] = 0.0
+        self._work.view("COEF")[:] = 0.0
 
     def estimate(self, tau: float) -> None:
         """Evaluate g_hat, gdot_hat, dke_hat at basis time tau [s] (fills the basis too)."""
-        self._ws.call(_kernels()[1].E_BANK_EST, t=tau)
+        self._work.call(_kernels()[1].E_BANK_EST, t=tau)
 
     def derivatives(self) -> None:
         """Time derivatives of the estimates, d/dt (W.Z) = Wdot.Z + W.Zdot.
@@ -276,16 +293,17 @@ class FatBank:
         Uses Wdot.Z = coef (Z.Z) with Z.Z = 1 + h constant (minus sigma W.Z with
         leakage). Call after :meth:`rates_of_change` so that Wdot is the current one.
         """
-        self._ws.call(_kernels()[1].E_BANK_DERIV)
+        self._work.call(_kernels()[1].E_BANK_DERIV)
 
-    def rates_of_change(self, e_f, active=None) -> None:
+    def rates_of_change(self, e_f: np.ndarray | Sequence[float],
+                        active: np.ndarray | Sequence[bool] | None = None) -> None:
         """Set ``Wdot`` from the force error e_f (n_axes,) [N] by eq. (20).
 
         Args:
             e_f: force error f_e - f_d per axis [N] (array or list).
             active: (n_axes,) bool; axes marked False do not adapt (Wdot = 0).
         """
-        ws = self._ws
+        ws = self._work
         ws.view("FF")[:] = e_f
         ws.view("FD")[:] = 0.0  # the kernel forms e_f = FF - FD
         ws.ints("IC")[:] = True if active is None else np.asarray(active, dtype=bool)
@@ -293,7 +311,7 @@ class FatBank:
 
     def integrate(self, dt: float) -> None:
         """Explicit Euler step of the weights over dt [s], with optional projection."""
-        self._ws.call(_kernels()[1].E_BANK_INT, dt=dt)
+        self._work.call(_kernels()[1].E_BANK_INT, dt=dt)
 
 
 class FatContactTarget(ContactReference):
@@ -345,8 +363,9 @@ class FatContactTarget(ContactReference):
         if value not in self.EDOT_SOURCES:
             raise ArgumentError(f"edot_source must be one of {self.EDOT_SOURCES}, got {value!r}")
         self._edot_mode = self.EDOT_SOURCES.index(value)
-        if getattr(self, "_ws", None) is not None:  # packed already: the kernel's flag too
-            self._ws.iw[_kernels()[2].EDOT] = self._edot_mode
+        ws: Workspace | None = getattr(self, "_ws", None)  # set by ContactReference
+        if ws is not None:  # packed already: the kernel's flag too
+            ws.iw[_kernels()[2].EDOT] = self._edot_mode
 
     @property
     def e_f(self) -> np.ndarray:
@@ -363,7 +382,7 @@ class FatContactTarget(ContactReference):
         """Zero the weights (W(0) = 0, as in the paper)."""
         self.bank.reset()
 
-    def pack_kind(self, lay) -> None:
+    def pack_kind(self, lay: Layout) -> None:
         """The bank and basis, the gains and estimates (kernels.fat)."""
         self.bank.pack(lay)
         lay.block("FB", self.b)
@@ -377,7 +396,7 @@ class FatContactTarget(ContactReference):
         lay.set("EDOT", self._edot_mode)
         lay.sc("FTHRESH", self.threshold)
 
-    def attach_kind(self, ws) -> None:
+    def attach_kind(self, ws: Workspace) -> None:
         """Views of the kind's state in the workspace."""
         self.bank.attach(ws)
 
