@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -32,7 +33,7 @@ from .controllers.reference import ContactReference
 from .environment import Environment, Surface
 from .exceptions import ArgumentError, ConfigError, FrameError, RobotError
 from .free_space import FreeSpaceTarget
-from .plant import LinkPerturbation, Plant
+from .plant import LinkPerturbation, Plant, PlantConfig
 from .plant_mujoco import MujocoPlant
 from .robot import RobotModel
 from .safe import show_path
@@ -71,7 +72,7 @@ class Parts:
     plant: Plant | MujocoPlant
 
 
-def build(exp: Experiment, robot: RobotModel | None = None, controller=None) -> Parts:
+def build(exp: Experiment, robot: RobotModel | None = None, controller: Any = None) -> Parts:
     """All parts of ``exp``; config errors found here name the config file.
 
     Args:
@@ -157,15 +158,15 @@ def start_relative(exp: Experiment, robot: RobotModel, q0: np.ndarray | None = N
     for i, a in enumerate(task.axes):
         off = float(x0[i])
 
-        def shift(p, off=off):
-            return None if p is None else Sum([Constant(off), p])
+        def shift(p: Profile, off: float = off) -> Profile:
+            return Sum([Constant(off), p])
 
         contact = (replace(a.contact, xe_estimate=a.contact.xe_estimate + off)
                    if a.contact is not None else None)
         surface = (replace(a.surface, position=shift(a.surface.position))
                    if a.surface is not None else None)
-        axes.append(replace(a, desired_position=shift(a.desired_position), contact=contact,
-                            surface=surface))
+        xd = shift(a.desired_position) if a.desired_position is not None else None
+        axes.append(replace(a, desired_position=xd, contact=contact, surface=surface))
     return exp.with_changes(task=replace(task, axes=tuple(axes), relative_to_start=False))
 
 
@@ -189,7 +190,7 @@ def build_environment(exp: Experiment) -> Environment:
     return Environment(tuple(surfaces), len(axes))
 
 
-def _joint_vector(value, nv: int, path: str) -> np.ndarray:
+def _joint_vector(value: float | Sequence[float], nv: int, path: str) -> np.ndarray:
     """(nv,) from one number or nv numbers (config values are already >= 0)."""
     if np.isscalar(value):
         return np.full(nv, float(value))  # type: ignore[arg-type]  # a config number
@@ -199,7 +200,8 @@ def _joint_vector(value, nv: int, path: str) -> np.ndarray:
     return v
 
 
-def perturbed_urdf(root: ET.Element, source: Path, pc, links_path: str = "plant.links") -> str:
+def perturbed_urdf(root: ET.Element, source: Path, pc: PlantConfig,
+                   links_path: str = "plant.links") -> str:
     """The URDF text of ``root`` (parsed from ``source``) with the ``[plant]`` table's
     inertial changes (``root`` is modified).
 
@@ -433,7 +435,7 @@ def solve_q0(exp: Experiment, robot: RobotModel, q_first: np.ndarray) -> np.ndar
                       "robot.q0")
 
 
-def configuration(value, robot: RobotModel, path: str) -> np.ndarray:
+def configuration(value: str | Sequence[float], robot: RobotModel, path: str) -> np.ndarray:
     """A configuration (nq,) from a list of numbers or an SRDF reference posture name.
 
     A robot with continuous joints (nq > nv) takes either nq numbers, each continuous
@@ -633,7 +635,7 @@ class AutoGains:
     free_b_d: float
     free_k_d: float
     cond_max: float
-    blend: dict
+    blend: dict[str, tuple[float, float, float]]
 
 
 def auto_gains(exp: Experiment, robot: RobotModel, q0: np.ndarray | None = None) -> AutoGains:

@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -295,7 +296,7 @@ class TaskController:
             lay.set("KIND", KIND_NONE)
             lay.set("DIAGW", 0)
 
-    def point(self, lay: Layout) -> dict:
+    def point(self, lay: Layout) -> dict[str, np.ndarray]:
         """The addresses of the controller's pin.Data members (``ts.data``)."""
         return self.ts.point(lay, "ctrl")
 
@@ -336,7 +337,8 @@ class TaskController:
     @property
     def in_contact(self) -> np.ndarray:
         """(n,) bool: the force axes whose contact phase has begun."""
-        return self._ws.ints("IC") != 0
+        ic: np.ndarray = self._ws.ints("IC") != 0
+        return ic
 
     @property
     def damped_steps(self) -> int:
@@ -426,7 +428,7 @@ class TaskController:
         return self.cref
 
 
-def _slots():
+def _slots() -> ModuleType:
     from .kernels import slots
 
     return slots

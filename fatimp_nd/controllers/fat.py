@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -72,7 +73,7 @@ KIND = "fat"
 RATE_NAMES = ("kxd", "kx", "kdd", "kd", "kxx", "k")
 
 
-def _kernels():
+def _kernels() -> tuple[ModuleType, ModuleType, ModuleType, ModuleType]:
     from ..kernels import layout, sim, slots, workspace
 
     return layout, sim, slots, workspace
@@ -336,7 +337,9 @@ class FatContactTarget(ContactReference):
     KERNEL_ID = 0
     EDOT_SOURCES = ("filtered", "model", "partial")
 
-    def __init__(self, b_d, k_d, k_f, xe_est, ke_est, bank: FatBank,
+    def __init__(self, b_d: np.ndarray | Sequence[float], k_d: np.ndarray | Sequence[float],
+                 k_f: np.ndarray | Sequence[float], xe_est: np.ndarray | Sequence[float],
+                 ke_est: np.ndarray | Sequence[float], bank: FatBank,
                  freeze_out_of_contact: bool = False, threshold: float = 1e-9,
                  time_origin: str = "contact", edot_source: str = "filtered"):
         super().__init__(len(b_d))
@@ -370,8 +373,9 @@ class FatContactTarget(ContactReference):
     @property
     def e_f(self) -> np.ndarray:
         """Force error f - f_d (n,) [N] of the last step."""
-        ws = self._ws if self._ws is not None else self._own_workspace()
-        return ws.view("FF") - ws.view("FD")
+        ws: Workspace = self._ws if self._ws is not None else self._own_workspace()
+        ef: np.ndarray = ws.view("FF") - ws.view("FD")
+        return ef
 
     @property
     def omega(self) -> np.ndarray:
@@ -400,7 +404,10 @@ class FatContactTarget(ContactReference):
         """Views of the kind's state in the workspace."""
         self.bank.attach(ws)
 
-    def step_lists(self, t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, ic, feedforward, dt):
+    def step_lists(self, t: float, tau: list[float], x: list[float], xdot: list[float],
+                   f: list[float], fdot: list[float], fd: list[float], fd_d: list[float],
+                   fd_dd: list[float], ic: list[bool], feedforward: bool,
+                   dt: float) -> tuple[list[float], list[float]]:
         """:meth:`step` on float lists; returns the lists (xdot_r, xddot_r)."""
         return super().step_lists(t, tau, x, xdot, f, fdot, fd, fd_d, fd_dd, ic, feedforward,
                                   dt)
