@@ -127,6 +127,24 @@ def test_sampled_layer_rejects_K_above_the_budget(case1_raw):
         Simulator(load_raw(_robust(case1_raw, K=100.0)))
 
 
+def test_sampled_delta_z_is_unused_by_the_model_based_law(case1_raw):
+    """delta_z = "sampled" sizes the robust law's layer; the model-based law has none, so
+    it builds with it (build.inner_law: delta_z nan; it raised a bare ValueError from the
+    layout before) and steps as with the fixed layer: the same torques, bit for bit."""
+    taus = []
+    for dz in ("sampled", 1e-3):
+        r = copy.deepcopy(case1_raw)
+        r["controller"]["delta_z"] = dz
+        sim = Simulator(load_raw(r))
+        c, T = sim.ctrl, sim.exp.simulation.control_dt
+        assert c.mode == "model_based" and math.isnan(c.delta_z) == (dz == "sampled")
+        q, v = np.array(sim.exp.robot.q0), np.array([0.3, -0.2])  # [rad], [rad/s]
+        taus.append([c.step(k * T, q + k * T * v, v, np.full(2, 0.1 * k)).copy()
+                     for k in range(20)])  # f_meas [N]: into contact
+    np.testing.assert_array_equal(taus[0], taus[1])
+    assert np.isfinite(taus[0]).all()
+
+
 def test_delta_z_and_new_keys_are_validated(case1_raw):
     for kw, key in (({"delta_z": "wide"}, "controller.delta_z"),
                     ({"loop_gain": 2.0}, "controller.loop_gain"),
