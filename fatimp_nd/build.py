@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -26,13 +27,13 @@ import pinocchio as pin
 import fatimp_nd.controllers as controllers
 
 from .admittance import AdmittanceController
-from .config import ControllerConfig, Experiment
+from .config import AxisConfig, ControllerConfig, Experiment
 from .control import InnerLaw, PhaseSwitch, Posture, TaskController
 from .controllers.reference import ContactReference
 from .environment import Environment, Surface
-from .exceptions import ConfigError, FrameError, RobotError
+from .exceptions import ArgumentError, ConfigError, FrameError, RobotError
 from .free_space import FreeSpaceTarget
-from .plant import LinkPerturbation, Plant
+from .plant import LinkPerturbation, Plant, PlantConfig
 from .plant_mujoco import MujocoPlant
 from .robot import RobotModel
 from .safe import show_path
@@ -40,6 +41,9 @@ from .sensor import ForceSensor, delay_steps
 from .servo import AdmittanceConfig, JointServo, check_free_space, velocity_limits
 from .task_space import TaskSpace, rpy_matrix
 from .urdf_check import check_model, checked_urdf
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .profiles import Profile
 
 
 @dataclass
@@ -68,7 +72,7 @@ class Parts:
     plant: Plant | MujocoPlant
 
 
-def build(exp: Experiment, robot: RobotModel | None = None, controller=None) -> Parts:
+def build(exp: Experiment, robot: RobotModel | None = None, controller: Any = None) -> Parts:
     """All parts of ``exp``; config errors found here name the config file.
 
     Args:
@@ -154,15 +158,15 @@ def start_relative(exp: Experiment, robot: RobotModel, q0: np.ndarray | None = N
     for i, a in enumerate(task.axes):
         off = float(x0[i])
 
-        def shift(p, off=off):
-            return None if p is None else Sum([Constant(off), p])
+        def shift(p: Profile, off: float = off) -> Profile:
+            return Sum([Constant(off), p])
 
         contact = (replace(a.contact, xe_estimate=a.contact.xe_estimate + off)
                    if a.contact is not None else None)
         surface = (replace(a.surface, position=shift(a.surface.position))
                    if a.surface is not None else None)
-        axes.append(replace(a, desired_position=shift(a.desired_position), contact=contact,
-                            surface=surface))
+        xd = shift(a.desired_position) if a.desired_position is not None else None
+        axes.append(replace(a, desired_position=xd, contact=contact, surface=surface))
     return exp.with_changes(task=replace(task, axes=tuple(axes), relative_to_start=False))
 
 
@@ -186,7 +190,7 @@ def build_environment(exp: Experiment) -> Environment:
     return Environment(tuple(surfaces), len(axes))
 
 
-def _joint_vector(value, nv: int, path: str) -> np.ndarray:
+def _joint_vector(value: float | Sequence[float], nv: int, path: str) -> np.ndarray:
     """(nv,) from one number or nv numbers (config values are already >= 0)."""
     if np.isscalar(value):
         return np.full(nv, float(value))  # type: ignore[arg-type]  # a config number
@@ -196,7 +200,8 @@ def _joint_vector(value, nv: int, path: str) -> np.ndarray:
     return v
 
 
-def perturbed_urdf(root: ET.Element, source: Path, pc, links_path: str = "plant.links") -> str:
+def perturbed_urdf(root: ET.Element, source: Path, pc: PlantConfig,
+                   links_path: str = "plant.links") -> str:
     """The URDF text of ``root`` (parsed from ``source``) with the ``[plant]`` table's
     inertial changes (``root`` is modified).
 
@@ -330,6 +335,7 @@ def _mujoco_plant(exp: Experiment, robot: RobotModel, ts: TaskSpace, env: Enviro
     :func:`plant_robot` built ``robot`` from.
     """
     pc = exp.plant
+    assert pc is not None and pc.mujoco is not None  # make_plant: engine = "mujoco" (config)
     for a in exp.task.axes:
         sc = a.surface if a.is_force else None
         for key in ("hunt_crossley", "viscous_friction"):
@@ -337,7 +343,9 @@ def _mujoco_plant(exp: Experiment, robot: RobotModel, ts: TaskSpace, env: Enviro
                 raise ConfigError(f"axes.{a.name}.environment.{key}", "is not modelled by "
                                   "the MuJoCo plant (plant.engine = \"mujoco\"); set it to 0 "
                                   "or use the Pinocchio plant")
-    source = Path(pc.urdf if pc.urdf is not None else robot.urdf_path)
+    urdf = pc.urdf if pc.urdf is not None else robot.urdf_path
+    assert urdf is not None  # plant_robot built ``robot`` from a URDF
+    source = Path(urdf)
     text = perturbed_urdf(checked_urdf(source)[0], source, pc)  # as plant_robot
     try:
         return MujocoPlant(robot, ts, env, exp.simulation.dt, text, pc.mujoco,
@@ -392,6 +400,8 @@ def solve_q0(exp: Experiment, robot: RobotModel, q_first: np.ndarray) -> np.ndar
     best residual and any joint whose URDF range is empty (lower = upper).
     """
     ik = exp.robot.q0_ik
+    if ik is None:
+        raise ArgumentError("solve_q0: the experiment has no robot.q0_ik")
     frame = ik.get("frame", exp.task.frame)
     try:
         robot.frame_id(frame)
@@ -425,7 +435,7 @@ def solve_q0(exp: Experiment, robot: RobotModel, q_first: np.ndarray) -> np.ndar
                       "robot.q0")
 
 
-def configuration(value, robot: RobotModel, path: str) -> np.ndarray:
+def configuration(value: str | Sequence[float], robot: RobotModel, path: str) -> np.ndarray:
     """A configuration (nq,) from a list of numbers or an SRDF reference posture name.
 
     A robot with continuous joints (nq > nv) takes either nq numbers, each continuous
@@ -492,10 +502,10 @@ def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
         Lam = np.linalg.inv(J @ Minv @ J.T)
         Jsharp_T = Lam @ J @ Minv  # (m, nv) dynamically consistent J^{#T}
         g = pin.computeGeneralizedGravity(model, data, q)
-        kM = max(kM, np.linalg.norm(Lam, 2))
+        kM = max(kM, float(np.linalg.norm(Lam, 2)))
         if lower:
             kL = min(kL, float(np.linalg.eigvalsh(0.5 * (Lam + Lam.T))[0]))
-        kG = max(kG, np.linalg.norm(Jsharp_T @ g))
+        kG = max(kG, float(np.linalg.norm(Jsharp_T @ g)))
         # C_x xdot = Jsharp^T (C v) - Lam Jdot v, quadratic in v: sample unit task velocities
         for _k in range(3):
             xd = rng.standard_normal(ts.m)
@@ -504,7 +514,7 @@ def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
             ts.update_kinematics(q, v)
             cv = pin.nonLinearEffects(model, data, q, v) - g
             mu = Jsharp_T @ cv - Lam @ ts.Jdv
-            kC = max(kC, np.linalg.norm(mu))  # |C_x(q, xdot) xdot| with |xdot| = 1
+            kC = max(kC, float(np.linalg.norm(mu)))  # |C_x(q, xdot) xdot| with |xdot| = 1
     return (kM, kC, kG, kL) if lower else (kM, kC, kG)
 
 
@@ -526,6 +536,12 @@ def task_space(exp: Experiment, robot: RobotModel) -> TaskSpace:
 def _per_axis(v: Any, m: int) -> np.ndarray:
     a = np.asarray(v, dtype=float)
     return np.full(m, float(a)) if a.ndim == 0 else a
+
+
+def _desired_force(a: AxisConfig) -> Profile:
+    """A force axis' f_d(t) [N]."""
+    assert a.desired_force is not None  # a force axis has one (config)
+    return a.desired_force
 
 
 def posture(exp: Experiment, robot: RobotModel) -> Posture:
@@ -563,7 +579,7 @@ def robust_gains(exp: Experiment, robot: RobotModel, ts: TaskSpace
     m = ts.m
     given = (cc.K1, cc.K2, cc.K3)
     sampled = cc.delta_z == "sampled"
-    bounds = None
+    bounds: tuple[float, ...] = ()  # auto_bounds' values, sampled if one is "auto"
     if any(v == "auto" for v in given) or (sampled and cc.lambda_min == "auto"):
         r = exp.robot
         q0 = configuration(r.q0, robot, "robot.q0") if r.q0 is not None else robot.neutral()
@@ -575,8 +591,8 @@ def robust_gains(exp: Experiment, robot: RobotModel, ts: TaskSpace
            for i, v in enumerate(given)]
     lam_low = math.nan
     if sampled:
-        lam_low = (cc.lambda_min if cc.lambda_min != "auto"
-                   else bounds[3] / cc.auto_margin)
+        lm = cc.lambda_min  # [kg] or "auto"
+        lam_low = float(lm) if lm != "auto" else bounds[3] / cc.auto_margin
         if not lam_low > 0.0 or not math.isfinite(lam_low):
             raise ConfigError("controller.lambda_min", "no configuration sampled in the box "
                               "robot.q0 +- controller.auto_radius is far enough from a "
@@ -619,7 +635,7 @@ class AutoGains:
     free_b_d: float
     free_k_d: float
     cond_max: float
-    blend: dict
+    blend: dict[str, tuple[float, float, float]]
 
 
 def auto_gains(exp: Experiment, robot: RobotModel, q0: np.ndarray | None = None) -> AutoGains:
@@ -665,19 +681,20 @@ def auto_gains(exp: Experiment, robot: RobotModel, q0: np.ndarray | None = None)
     for i, a in enumerate(exp.task.axes):
         if not a.is_force:
             continue
-        ke = a.contact.ke_estimate
+        con, fdes = a.contact, _desired_force(a)
+        assert con is not None  # a force axis has its contact gains (config)
+        ke = con.ke_estimate
         m_held = float(Lam[i, i])  # the inertia along axis i with the other axes held
         t_mode = 2.0 * math.pi * math.sqrt(m_held / ke)
         va = abs(a.desired_position.eval(c.time)[1]) if a.desired_position is not None else 0.0
-        fd = abs(a.desired_force.value(c.time + t_mode))
+        fd = abs(fdes.value(c.time + t_mode))
         t_build = fd / (ke * va) if va > 0 else 0.0
         # the blend's largest acceleration, 1.875 dv / T (smoothstep5), times Lambda_ii must
         # not exceed the largest desired force: dv the jump from the approach speed to the
         # contact reference's first velocity, k_d |x_e' - x_d(t_c)| / b_d (eq. 1, e_f = 0)
-        con = a.contact
         xd_c = a.desired_position.value(c.time) if a.desired_position is not None else 0.0
         dv = va + con.k_d * abs(con.xe_estimate - xd_c) / con.b_d
-        f_ref = max(abs(a.desired_force.value(t)) for t in
+        f_ref = max(abs(fdes.value(t)) for t in
                     np.linspace(c.time, exp.simulation.duration, 200))
         t_push = 1.875 * m_held * dv / f_ref if f_ref > 0 else 0.0
         blend[a.name] = (t_mode, t_build, t_push)
@@ -723,7 +740,8 @@ def resolve_auto(exp: Experiment, robot: RobotModel, q0: np.ndarray | None = Non
                             contact=replace(c, blend_time=blend))
 
 
-def inner_law(cc: ControllerConfig, m: int, robust: tuple | None,
+def inner_law(cc: ControllerConfig, m: int,
+              robust: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None,
               control_dt: float = math.nan) -> InnerLaw:
     """The inner law of ``[controller]`` for m task axes (robust: its K1..K3, lambda_low).
 
@@ -732,10 +750,12 @@ def inner_law(cc: ControllerConfig, m: int, robust: tuple | None,
     """
     K = _per_axis(cc.K, m)  # (m,) diagonal, or (m, m) full ("auto", model-based)
     K1 = K2 = K3 = inv_g = None
-    delta_z = cc.delta_z
+    sampled = cc.delta_z == "sampled"
+    # [m/s] the fixed boundary layer; nan: the sampled one (only the robust law has either)
+    delta_z = math.nan if sampled else float(cc.delta_z)
     if robust is not None:
         K1, K2, K3, lam_low = robust
-        if delta_z == "sampled":
+        if sampled:
             g = cc.loop_gain * lam_low / control_dt - K  # (m,) [N s/m]
             if (g <= 0.0).any():
                 budget = cc.loop_gain * lam_low / control_dt
@@ -745,7 +765,6 @@ def inner_law(cc: ControllerConfig, m: int, robust: tuple | None,
                                   f"(lambda_low = {lam_low:.4g} kg, control_dt = "
                                   f"{control_dt:g} s); e.g. K = {0.2 * budget:.3g}")
             inv_g = 1.0 / g
-            delta_z = math.nan
     return InnerLaw(cc.mode, K, K1, K2, K3, delta_z,
                     cc.xddot_r != "zero", cc.force_derivative_cutoff,
                     cc.singularity.cond_max, cc.singularity.damping, inv_g,
@@ -789,7 +808,7 @@ def make_controller(exp: Experiment, robot: RobotModel,
     c = exp.contact
     robust = robust_gains(exp, robot, ts) if cc.mode == "robust" else None
     return cls(robot, ts, free, [a.desired_position for a in ax], force,
-               [ax[i].desired_force for i in force], reference,
+               [_desired_force(ax[i]) for i in force], reference,
                PhaseSwitch(c.detection, c.time, c.threshold, c.blend_time),
                inner_law(cc, ts.m, robust, exp.simulation.control_dt), posture(exp, robot),
                exp.simulation.control_dt)
