@@ -236,6 +236,11 @@ class ControllerConfig:
     integral: float = 0.0  # [1/s] omega_I of the Z integral, F -= omega_I K int Z dt; 0: off
     integral_limit: Any = 50.0  # [N | N m] clamp of each axis' integral force, or per axis
     integral_contact: str = "hold"  # a force axis' integral in contact: "hold" | "reset"
+    #: [s] tau_c of the sensor-delay compensation (kernels.delay), 0: off; a whole number
+    #: of control periods
+    delay_compensation: float = 0.0
+    delay_model: str = "extrapolate"  # its force model: "extrapolate" | "fat" | "stiffness"
+    delay_cutoff: float = 100.0  # [Hz] "extrapolate": cutoff of the surface signal's derivative
     options: Mapping[str, Any] = field(default_factory=dict)  # the [controller.<kind>] table
     resolved: Any = None  # that table validated, defaults filled (the kind's Options)
     posture: PostureConfig = field(default_factory=lambda: PostureConfig())
@@ -497,6 +502,7 @@ def from_dict(raw: Mapping[str, Any], source: Path | None = None,
     resolved = controllers.resolve_options(controller.kind, controller.options,
                                            reference_setup(task, sim, contact, admittance))
     controller = replace(controller, resolved=resolved)
+    _check_delay_compensation(controller, sim.control_dt)
     sensor = _sensor(raw.get("sensor", {}), sim.control_dt)
     metrics = _metrics(raw.get("metrics", {}), sim)
     plant = _plant(raw["plant"], base, sim.dt) if "plant" in raw else None
@@ -901,7 +907,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
     allowed = ["kind", "mode", "K", "bandwidth", "K1", "K2", "K3", "delta_z", "loop_gain",
                "lambda_min", "auto_margin", "auto_radius", "xddot_r", "force_derivative_cutoff",
                "force_feedforward", "integral", "integral_limit", "integral_contact", "posture",
-               "singularity", *kinds]
+               "singularity", "delay_compensation", *kinds]
     check_keys(t, allowed, p)
     d = ControllerConfig()
     for k in kinds:
@@ -909,6 +915,8 @@ def _controller(t: Any, m: int) -> ControllerConfig:
             raise ConfigError(join(p, k), f"options for '{k}' given but controller.kind is "
                               f"'{kind}'")
     options = as_table(t.get(kind, {}), join(p, kind))
+    dc_delay, dc_model, dc_cutoff = _delay_compensation(t.get("delay_compensation", 0.0),
+                                             join(p, "delay_compensation"))
     return ControllerConfig(
         kind=kind,
         mode=as_str(t.get("mode", d.mode), join(p, "mode"),
@@ -938,10 +946,65 @@ def _controller(t: Any, m: int) -> ControllerConfig:
                                     join(p, "integral_limit"), m, False),
         integral_contact=as_str(t.get("integral_contact", d.integral_contact),
                                 join(p, "integral_contact"), ("hold", "reset")),
+        delay_compensation=dc_delay,
+        delay_model=dc_model,
+        delay_cutoff=dc_cutoff,
         options=dict(options),
         posture=_posture(t.get("posture", {}), join(p, "posture")),
         singularity=_singularity(t.get("singularity", {}), join(p, "singularity")),
     )
+
+
+#: the longest sensor-delay compensation, in control periods (its ring: nf x (this + 1))
+DELAY_COMPENSATION_MAX_STEPS = 1000
+
+
+DELAY_MODELS = ("extrapolate", "fat", "stiffness")
+
+
+def _delay_compensation(v: Any, p: str) -> tuple[float, str, float]:
+    """``controller.delay_compensation``: tau_c [s] (a number >= 0, 0 = off) or a table
+    ``{delay = tau_c, model = "extrapolate" | "fat" | "stiffness", cutoff = Hz}``;
+    (tau_c, model, cutoff)."""
+    d = ControllerConfig()
+    model, cutoff = d.delay_model, d.delay_cutoff
+    if isinstance(v, Mapping):
+        check_keys(v, ("delay", "model", "cutoff"), p, required=("delay",))
+        model = as_str(v.get("model", model), join(p, "model"), DELAY_MODELS)
+        cutoff = as_positive(v.get("cutoff", cutoff), join(p, "cutoff"))
+        v, p = v["delay"], join(p, "delay")
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ConfigError(p, f"got {show(v)}; expected the compensated sensor delay tau_c "
+                          "[s], a number >= 0 (0: off), or a table {delay = tau_c, model = "
+                          "\"extrapolate\" | \"fat\" | \"stiffness\", cutoff = Hz}")
+    return as_nonneg(v, p), model, cutoff
+
+
+def _check_delay_compensation(cc: ControllerConfig, control_dt: float) -> None:
+    """tau_c a whole number (>= 1, <= the maximum) of control periods; FAT only."""
+    tau = cc.delay_compensation
+    if tau == 0.0:
+        return
+    p = "controller.delay_compensation"
+    if cc.kind != "fat" or cc.mode == "admittance":
+        what = (f"controller.kind = \"{cc.kind}\"" if cc.kind != "fat"
+                else "controller.mode = \"admittance\"")
+        raise ConfigError(p, f"given with {what}: the compensation predicts the force from "
+                          "the FAT environment model (k_e', x_e', g_hat) in the torque law, "
+                          "so it applies to controller.kind = \"fat\" in the model_based and "
+                          "robust modes only")
+    n = tau / control_dt
+    k = int(round(n))
+    if k < 1 or abs(n - k) > 1e-6 * max(1.0, n):
+        near = max(k, 1)
+        raise ConfigError(p, f"got {tau:g} s = {n:.4g} control periods ({control_dt:g} s): "
+                          "the ring buffer counts whole periods; use "
+                          f"{near * control_dt:g} ({near} periods)")
+    if k > DELAY_COMPENSATION_MAX_STEPS:
+        kmax = DELAY_COMPENSATION_MAX_STEPS
+        raise ConfigError(p, f"got {tau:g} s = {k} control periods: the buffer is limited to "
+                          f"{kmax} ({kmax * control_dt:g} s); over a longer window the "
+                          "model's error, not the sensor, sets the force estimate")
 
 
 def _admittance(raw: Mapping[str, Any], controller: ControllerConfig, task: TaskConfig,

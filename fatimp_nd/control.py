@@ -91,6 +91,15 @@ class InnerLaw:
             (anti-windup); None: no clamp.
         integral_contact: a force axis' integral once its contact begins: ``"hold"``
             (frozen, still applied) or ``"reset"`` (faded out by 1 - s, then 0).
+        delay_steps: tau_c of the sensor-delay compensation in control periods (0: off;
+            :mod:`fatimp_nd.kernels.delay`, FAT reference only): the force axes use the
+            predicted force f_pred in place of the measured one.
+        delay_model: ``"extrapolate"``: f_pred = f_meas + k_e' (x(t) - x(t - tau_c)) +
+            tau_c udot, u = f_meas - k_e' x(t - tau_c) (the surface seen at t - tau_c);
+            ``"fat"``: f_pred = f_meas + k_e' (x(t) - x(t - tau_c)) - W_g . (Z(t) -
+            Z(t - tau_c)) (g_hat's model change over the window); ``"stiffness"``: without
+            the W_g term.
+        delay_cutoff: ``"extrapolate"``: the cutoff [Hz] of udot's dirty derivative.
     """
 
     mode: str
@@ -108,6 +117,9 @@ class InnerLaw:
     integral: float = 0.0
     integral_limit: np.ndarray | None = None
     integral_contact: str = "hold"
+    delay_steps: int = 0
+    delay_model: str = "extrapolate"
+    delay_cutoff: float = 100.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -266,6 +278,24 @@ class TaskController:
                                         0.0))  # (m,) [m | rad]
         else:
             lay.set("INTEG", 0)
+        kdc = self.law.delay_steps
+        lay.set("DCOMP", int(kdc > 0))
+        if kdc > 0:  # the sensor-delay compensation (kernels.delay)
+            from .kernels.fat import KIND_ID as FAT_ID
+
+            if nf == 0 or self.cref.kernel_id() != FAT_ID:
+                raise ValueError("delay compensation needs force axes and the FAT reference")
+            lay.set("DC_K", kdc)
+            lay.set("DC_HEAD", 0)
+            lay.set("DC_MODE", ("fat", "stiffness", "extrapolate").index(self.law.delay_model))
+            lay.sc("DCWC", 2.0 * math.pi * self.law.delay_cutoff)  # [rad/s]
+            lay.block("DCUF", nf)  # (nf,) [N]
+            lay.block("DCRING", nf * (kdc + 1))  # (nf, kdc + 1) [N]
+            lay.block("DCORR", nf)  # (nf,) [N]
+            lay.iblock("DCON", np.zeros(nf, dtype=np.int64))
+            basis = self.cref.bank.basis  # Z(t - tau_c): Z(t) rotated back per harmonic
+            ang = basis.w * kdc * self.dt * np.arange(1, basis.h + 1)  # (h,) [rad]
+            lay.block("DCROT", np.concatenate([np.cos(ang), np.sin(ang)]))  # (2 h,)
         for name, v in (("DT", self.dt), ("WC", self.wc), ("THRESH", self.threshold),
                         ("TSCHED", self.t_contact_sched), ("BLEND", self.blend),
                         ("DETR", self._det_ratio), ("TINY", self._tiny),

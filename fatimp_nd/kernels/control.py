@@ -11,6 +11,7 @@ across processes and costs nothing per call; see docs/performance.md).
 import math
 
 from . import slots as s
+from .delay import delay_correction
 from .fat import KIND_ID as KIND_FAT
 from .fat import ref_fat
 from .frame import frame_lwa, task_map
@@ -179,8 +180,14 @@ def ctrl_targets(w, iw, t):
         wc = w[sc + s.S_WC]
         a = min(wc * dt, 1.0)
         fdp = iw[s.IO_FDPROF]
+        dcomp = iw[s.DCOMP] != 0  # the sensor-delay compensation (kernels.delay)
+        if dcomp:
+            delay_correction(w, iw)
+        dco = iw[s.O_DCORR]
         for k in range(nf):
             fk = w[fm + iw[fil + k]]
+            if dcomp:  # f_pred = f_meas + DCORR (the delay correction)
+                fk += w[dco + k]
             w[ff + k] = fk
             w[fd + k], w[fdd + k], w[fddd + k] = prof_eval(w, iw, iw[fdp + k], t)
             w[fdo + k] = wc * (fk - w[ffl + k])
@@ -395,6 +402,10 @@ def inner_law(w, iw):
         fil, sbl, fd = iw[s.IO_FIL], iw[s.O_SBL], iw[s.O_FD]
         for k in range(iw[s.NF]):
             w[F + iw[fil + k]] += w[sbl + k] * w[fd + k]
+    elif ffm == 0 and iw[s.DCOMP]:  # the measured F_e with the delay correction
+        fil, dco = iw[s.IO_FIL], iw[s.O_DCORR]
+        for k in range(iw[s.NF]):
+            w[F + iw[fil + k]] += w[dco + k]
     if iw[s.INTEG]:
         z_integral(w, iw, m, kfull)
     tau = iw[s.O_TAUCMD]

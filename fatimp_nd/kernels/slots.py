@@ -67,12 +67,22 @@ SHC SHCN SMU SFV SVF SHASF VLIM
 SCALARS += ("INTEG", "INTEGHOLD")
 WBLOCKS += ("ZINT", "KI", "ZILIM", "ZIW")
 
+# predictor (issue 9, item 6): the sensor-delay compensation (controller.delay_compensation,
+# kernels.delay). DCOMP = 1 when on; DC_K tau_c in control periods; DC_HEAD the ring head;
+# DC_MODE 0 "fat", 1 "stiffness", 2 "extrapolate"; DCRING (nf * (DC_K + 1)) the ring of k_e' (x - x_e') [N];
+# DCORR (nf) f_pred - f_meas [N]; DCROT (2 h) cos, sin (k w tau_c); DCUF (nf) the
+# "extrapolate" low-pass state; int block DCON (nf) ring filled
+SCALARS += ("DCOMP", "DC_K", "DC_HEAD", "DC_MODE")
+IBLOCKS += ("DCON",)
+WBLOCKS += ("DCRING", "DCORR", "DCROT", "DCUF")
+
 #: float scalars in the SC block of w
 SC = tuple("""
 DT PDT WC THRESH TSCHED BLEND DETR TINY CONDMAX SDAMPING MAXCOND WB ZZ LEAK MAXNORM
 TPREV DTROT FTHRESH SBIAS SALPHA DZ SSTD SDRIFT SRANGE SRES SDTS ABETA PINVEPS TNOW DTARG
 VELMAX
 """.split())
+SC += ("DCWC",)  # predictor: [rad/s] the cutoff of the "extrapolate" model's udot
 
 _i = 0
 for _n in SCALARS:

@@ -1,0 +1,104 @@
+"""``controller.delay_compensation``: a Smith-predictor estimate of the undelayed contact
+force from the FAT environment model, for a force sensor that is late by tau_c while the
+joint encoders are not (docs/derivation.md, "Sensor-delay compensation").
+
+The FAT bank estimates g(t) with k_e' (x - x_e') = f_e + g (fat-derivation.md), and FAT's
+premise is that g(t) = W . Z(t) with a constant W. With the measured force
+f_meas(t) = f_e(t - tau_c) the prediction
+
+    f_pred(t) = f_meas(t) + k_e' (x(t) - x(t - tau_c)) - W_g . (Z(t) - Z(t - tau_c))
+
+(W_g = W_kx - W_kd, the present weights of g_hat) is f_e(t) exactly when g = W_g . Z; the
+residual is the change over the window of what W_g . Z misses. The weights are frozen
+over the window on purpose: the history of the adapting g_hat(t) itself would feed the
+estimator's own transient back as a force, a positive loop of gain ~ c tau_c,
+c = (q_kx + q_kd) k_d Z.Z (~100 on the finger: it diverges). Z(t - tau_c) is Z(t)
+rotated back by k w tau_c per harmonic (constants DCROT). The ``"stiffness"`` model
+drops the W_g term: f_pred = f_meas + k_e' (x(t) - x(t - tau_c)). The ``"extrapolate"``
+model takes the environment's part from the delayed measurement itself:
+u(t) = f_meas(t) - k_e' x(t - tau_c) = -k_e x_e(t - tau_c) + (k_e - k_e') x(t - tau_c)
+(the surface, seen through the delayed pair (x, f) at t - tau_c) is extrapolated over
+the window with its dirty derivative (cutoff DCWC),
+
+    f_pred(t) = k_e' x(t) + u(t) + tau_c udot(t)
+              = f_meas(t) + k_e' (x(t) - x(t - tau_c)) + tau_c udot(t),
+
+exact for k_e = k_e' and a surface moving linearly over the window; with k_e != k_e'
+the error is (k_e - k_e') times x's departure from a straight line over the window.
+
+Blocks: DCRING (nf x (DC_K + 1), a row per axis) the ring of k_e' (x - x_e') [N] over
+the last DC_K control periods; DCORR (nf) the correction f_pred - f_meas [N]; DCROT (2 h)
+cos(k w tau_c), then sin(k w tau_c), k = 1..h; DCUF (nf) the low-pass state of u [N];
+int block DCON (nf): the axis' ring is filled (from its contact start). Scalars: DCOMP
+(on), DC_K (tau_c in control periods, >= 1), DC_HEAD (ring head), DC_MODE (0 ``"fat"``,
+1 ``"stiffness"``, 2 ``"extrapolate"``); SC: DCWC the cutoff of udot [rad/s].
+"""
+
+from . import slots as s
+from .jit import kernel
+
+MODE_FAT, MODE_STIFFNESS, MODE_EXTRAPOLATE = 0, 1, 2
+
+
+@kernel
+def delay_correction(w, iw):
+    """DCORR (nf) [N] = k_e' (x(t) - x(t - DC_K T)) - W_g . (Z(t) - Z(t - DC_K T)) per
+    force axis, from CX, FXE, FIKE and the bank's W and ZZD (``"fat"``; ``"stiffness"``:
+    the first term only).
+
+    Zero while the axis is out of contact; at the first step in contact the ring is
+    filled with the present value (the x window then grows from zero to tau_c: nothing
+    is extrapolated to before the contact). Called once per control period before the
+    measured force is read (kernels.control.ctrl_targets), when ZZD still holds the
+    basis of the previous step and W the weights for this one: the window ends one
+    control period early, an error ~ g'' tau_c T.
+    """
+    nf, k = iw[s.NF], iw[s.DC_K]
+    n = k + 1
+    ring, corr, on = iw[s.O_DCRING], iw[s.O_DCORR], iw[s.IO_DCON]
+    cx, fil, ic = iw[s.O_CX], iw[s.IO_FIL], iw[s.IO_IC]
+    xe, ike = iw[s.O_FXE], iw[s.O_FIKE]
+    mode = iw[s.DC_MODE]
+    fm, uf = iw[s.O_FMEAS], iw[s.O_DCUF]
+    sc = iw[s.O_SC]
+    tau, wc = k * w[sc + s.S_DT], w[sc + s.S_DCWC]
+    al = min(wc * w[sc + s.S_DT], 1.0)
+    h = (iw[s.DC_HEAD] + 1) % n  # the slot of now; (h + 1) % n holds k periods ago
+    iw[s.DC_HEAD] = h
+    old = (h + 1) % n
+    nh, nt = iw[s.H], iw[s.NT]
+    Wo, z, rot = iw[s.O_W], iw[s.O_ZZD], iw[s.O_DCROT]
+    for a in range(nf):
+        r = ring + a * n
+        if not iw[ic + a]:
+            w[corr + a] = 0.0
+            continue
+        fx = (w[cx + iw[fil + a]] - w[xe + a]) / w[ike + a]  # k_e' (x - x_e') [N]
+        fresh = not iw[on + a]
+        if fresh:
+            for j in range(n):
+                w[r + j] = fx
+            iw[on + a] = 1
+        w[r + h] = fx
+        c = fx - w[r + old]
+        if mode == MODE_EXTRAPOLATE:  # u = f_meas - k_e' x(t - tau_c), extrapolated
+            u = w[fm + iw[fil + a]] - w[r + old]
+            if fresh:
+                w[uf + a] = u
+            ud = wc * (u - w[uf + a])  # dirty derivative of u [N/s]
+            w[uf + a] += (u - w[uf + a]) * al
+            c += tau * ud
+        elif mode == MODE_FAT:
+            wkx = Wo + (6 * a + 1) * nt  # row W_kx; W_kd is two rows on
+            wkd = Wo + (6 * a + 3) * nt
+            dg = 0.0
+            for q in range(1, nh + 1):
+                co, si = w[rot + q - 1], w[rot + nh + q - 1]
+                zc, zs = w[z + 4 * q - 2], w[z + 4 * q]  # cos(q w t), sin(q w t)
+                dzc = zc * (1.0 - co) - zs * si  # Z(t) - Z(t - tau_c), cos and sin terms
+                dzs = zs * (1.0 - co) + zc * si
+                jc = 2 * q - 1
+                dg += (w[wkx + jc] - w[wkd + jc]) * dzc
+                dg += (w[wkx + jc + 1] - w[wkd + jc + 1]) * dzs
+            c -= dg
+        w[corr + a] = c
