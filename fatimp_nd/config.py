@@ -999,7 +999,7 @@ def _check_delay_compensation(cc: ControllerConfig, control_dt: float) -> None:
         near = max(k, 1)
         raise ConfigError(p, f"got {tau:g} s = {n:.4g} control periods ({control_dt:g} s): "
                           "the ring buffer counts whole periods; use "
-                          f"{near * control_dt:g} ({near} periods)")
+                          f"{near * control_dt:g} ({near} period{'s' if near > 1 else ''})")
     if k > DELAY_COMPENSATION_MAX_STEPS:
         kmax = DELAY_COMPENSATION_MAX_STEPS
         raise ConfigError(p, f"got {tau:g} s = {k} control periods: the buffer is limited to "

@@ -25,6 +25,8 @@ the window with its dirty derivative (cutoff DCWC),
 
 exact for k_e = k_e' and a surface moving linearly over the window; with k_e != k_e'
 the error is (k_e - k_e') times x's departure from a straight line over the window.
+Every model clamps f_pred >= 0 (the contact is unilateral: a predicted separation is
+zero force, as the sensor would read).
 
 Blocks: DCRING (nf x (DC_K + 1), a row per axis) the ring of k_e' (x - x_e') [N] over
 the last DC_K control periods; DCORR (nf) the correction f_pred - f_meas [N]; DCROT (2 h)
@@ -42,9 +44,9 @@ MODE_FAT, MODE_STIFFNESS, MODE_EXTRAPOLATE = 0, 1, 2
 
 @kernel
 def delay_correction(w, iw):
-    """DCORR (nf) [N] = k_e' (x(t) - x(t - DC_K T)) - W_g . (Z(t) - Z(t - DC_K T)) per
-    force axis, from CX, FXE, FIKE and the bank's W and ZZD (``"fat"``; ``"stiffness"``:
-    the first term only).
+    """DCORR (nf) [N] = f_pred - f_meas per force axis: k_e' (x(t) - x(t - DC_K T)), plus
+    tau_c udot (``"extrapolate"``) or minus W_g . (Z(t) - Z(t - DC_K T)) (``"fat"``), from
+    CX, FMEAS, FXE, FIKE and the bank's W and ZZD; then f_pred >= 0.
 
     Zero while the axis is out of contact; at the first step in contact the ring is
     filled with the present value (the x window then grows from zero to tau_c: nothing
@@ -59,7 +61,7 @@ def delay_correction(w, iw):
     cx, fil, ic = iw[s.O_CX], iw[s.IO_FIL], iw[s.IO_IC]
     xe, ike = iw[s.O_FXE], iw[s.O_FIKE]
     mode = iw[s.DC_MODE]
-    fm, uf = iw[s.O_FMEAS], iw[s.O_DCUF]
+    fm, uf = iw[s.O_FMEAS], iw[s.O_DCUF]  # FMEAS (m,): the delayed measured force
     sc = iw[s.O_SC]
     tau, wc = k * w[sc + s.S_DT], w[sc + s.S_DCWC]
     al = min(wc * w[sc + s.S_DT], 1.0)
@@ -101,4 +103,7 @@ def delay_correction(w, iw):
                 dg += (w[wkx + jc] - w[wkd + jc]) * dzc
                 dg += (w[wkx + jc + 1] - w[wkd + jc + 1]) * dzs
             c -= dg
+        f0 = w[fm + iw[fil + a]]
+        if f0 + c < 0.0:  # a surface only pushes: f_pred >= 0 (a predicted separation)
+            c = -f0
         w[corr + a] = c

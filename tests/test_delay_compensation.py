@@ -1,0 +1,228 @@
+"""The sensor-delay compensation (``controller.delay_compensation``, kernels/delay.py):
+the predictor's closed forms on the kernel itself (the ring returns x from k control
+periods earlier; a static surface with k_e = k_e' gives the undelayed force to rounding
+for every model; g = W_g . Z exactly gives it for the "fat" model; a surface moving at
+constant speed gives it for "extrapolate" once its derivative filter has settled), the
+key's validation, key absent / 0 = the trajectory of before, compiled == plain Python.
+"""
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from fatimp_nd import config
+from fatimp_nd.compiled import CompiledRun
+from fatimp_nd.exceptions import ConfigError
+from fatimp_nd.kernels import jit
+from fatimp_nd.kernels import slots as s
+from fatimp_nd.kernels.layout import Layout
+
+from conftest import CONFIGS
+
+K = jit.python_kernels()
+needs_numba = pytest.mark.skipif(not jit.JIT, reason="numba not installed or disabled")
+
+T = 1e-4  # [s] control period
+KE, XE = 50000.0, 0.042  # [N/m] k_e' (= k_e below), [m] x_e'
+MODES = {"fat": 0, "stiffness": 1, "extrapolate": 2}
+
+
+def _predictor(k, mode, nt=5, wb=2.0 * math.pi / 1.4, cutoff=100.0, W=None):
+    """A workspace with just what ``delay_correction`` reads: one force axis (task axis
+    0 of m = 1), tau_c = k T, the FAT basis of nt terms at frequency wb [rad/s]."""
+    h = (nt - 1) // 2
+    lay = Layout()
+    for name, v in (("NF", 1), ("M", 1), ("DC_K", k), ("DC_HEAD", 0), ("DCOMP", 1),
+                    ("DC_MODE", MODES[mode]), ("NT", nt), ("H", h)):
+        lay.set(name, v)
+    lay.iblock("FIL", [0])
+    lay.iblock("IC", [1])
+    lay.iblock("DCON", [0])
+    lay.block("CX", 1)
+    lay.block("FMEAS", 1)
+    lay.block("FXE", [XE])
+    lay.block("FIKE", [1.0 / KE])
+    lay.block("W", np.zeros(6 * nt) if W is None else W)
+    lay.block("ZZD", 2 * nt)
+    ang = wb * k * T * np.arange(1, h + 1)
+    lay.block("DCROT", np.concatenate([np.cos(ang), np.sin(ang)]))
+    lay.block("DCRING", k + 1)
+    lay.block("DCORR", 1)
+    lay.block("DCUF", 1)
+    lay.sc("DT", T)
+    lay.sc("DCWC", 2.0 * math.pi * cutoff)
+    w, iw = lay.build()
+    return lay, w, iw
+
+
+def _basis(t, nt, wb):
+    """Z(t) (nt,): 1, cos(w t), sin(w t), ..., as kernels.fat.basis_exact."""
+    z = [1.0]
+    for q in range(1, (nt - 1) // 2 + 1):
+        z += [math.cos(q * wb * t), math.sin(q * wb * t)]
+    return np.array(z)
+
+
+def _run(k, mode, x, f, **kw):
+    """Step the predictor over x[n] [m] with the measured force f[n - k] [N] (the first
+    value before the start): f_pred[n] [N]."""
+    lay, w, iw = _predictor(k, mode, **kw)
+    cx, fm, dc = iw[s.O_CX], iw[s.O_FMEAS], iw[s.O_DCORR]
+    out = np.empty(len(x))
+    for n in range(len(x)):
+        w[cx] = x[n]
+        w[fm] = f[max(n - k, 0)]
+        K.delay.delay_correction(w, iw)
+        out[n] = w[fm] + w[dc]
+    return out
+
+
+def test_ring_returns_the_value_k_periods_earlier():
+    k, n = 7, 40
+    x = 0.04 + 1e-3 * np.random.default_rng(3).standard_normal(n)
+    f0 = 1000.0  # [N] f_meas constant: f_pred = f0 + k_e' (x_n - x_{n-k})
+    out = _run(k, "stiffness", x, np.full(n, f0))
+    old = x[np.maximum(np.arange(n) - k, 0)]  # filled with the first value at the start
+    np.testing.assert_allclose(out - f0, KE * (x - XE) - KE * (old - XE), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("mode", list(MODES))
+def test_a_predicted_separation_is_zero_force(mode):
+    """x moving away: f_meas + k_e' (x(t) - x(t - tau_c)) < 0 is clamped to 0."""
+    k, n = 5, 30
+    x = 0.040 - 1e-3 * np.arange(n)  # [m], 1 mm per period away from the surface
+    out = _run(k, mode, x, np.full(n, 20.0))  # 20 N measured, k_e' dx = -250 N per 5 periods
+    assert out[0] == 20.0 and (out[k:] == 0.0).all()
+
+
+@pytest.mark.parametrize("mode", list(MODES))
+def test_static_surface_exact_stiffness_gives_the_undelayed_force(mode):
+    """k_e = k_e', x_e fixed: f = k_e (x - x_e), f_meas = f(t - tau_c) -> f_pred = f(t)."""
+    k, n = 20, 600
+    t = np.arange(n) * T
+    x = 0.0385 + 4e-4 * np.sin(2 * math.pi * 30 * t) + 0.02 * t  # [m], in contact
+    f = KE * (x - 0.0375)
+    out = _run(k, mode, x, f)
+    np.testing.assert_allclose(out[k:], f[k:], rtol=0, atol=1e-9)  # rounding of ~50 N
+
+
+def test_fat_model_exact_when_g_is_W_dot_Z():
+    """g = W_g . Z(t) with constant W (FAT's premise): f = k_e' (x - x_e') - g, and with
+    ZZD = Z(t) at each call the "fat" model returns f(t) (the window W_g . dZ exact)."""
+    k, n, nt, wb = 20, 400, 5, 2.0 * math.pi / 0.3
+    W = np.zeros(6 * nt)
+    rng = np.random.default_rng(5)
+    W[nt:2 * nt] = rng.standard_normal(nt)  # W_kx
+    W[3 * nt:4 * nt] = rng.standard_normal(nt)  # W_kd
+    wg = W[nt:2 * nt] - W[3 * nt:4 * nt]
+    lay, w, iw = _predictor(k, "fat", nt=nt, wb=wb, W=W)
+    t = np.arange(n) * T
+    x = 0.0425 + 3e-4 * np.sin(2 * math.pi * 40 * t)  # f ~ 25 N - g, in contact
+    f = KE * (x - XE) - np.array([wg @ _basis(tt, nt, wb) for tt in t])
+    cx, fm, dc, z = iw[s.O_CX], iw[s.O_FMEAS], iw[s.O_DCORR], iw[s.O_ZZD]
+    err = []
+    for i in range(n):
+        w[cx] = x[i]
+        w[fm] = f[max(i - k, 0)]
+        w[z:z + 2 * nt:2] = _basis(t[i], nt, wb)  # the Z column of ZZD
+        K.delay.delay_correction(w, iw)
+        if i >= k:
+            err.append(w[fm] + w[dc] - f[i])
+    assert max(abs(e) for e in err) < 1e-9
+    # the "stiffness" model misses exactly g's change over the window
+    out = _run(k, "stiffness", x, f, nt=nt, wb=wb)
+    g = KE * (x - XE) - f
+    np.testing.assert_allclose(out[k:] - f[k:], g[k:] - g[:-k], rtol=0, atol=1e-9)
+
+
+def test_extrapolate_exact_for_a_surface_moving_at_constant_speed():
+    """x_e = x_e0 + v t, k_e = k_e': u = -k_e x_e(t - tau_c) is a ramp, its dirty
+    derivative settles to the slope exactly (u - u_f -> slope / w_c), f_pred -> f(t)."""
+    k, n, v = 20, 3000, 0.03  # [m/s] surface speed
+    t = np.arange(n) * T
+    xe = 0.0375 + v * t
+    x = xe + 5e-4 + 2e-4 * np.sin(2 * math.pi * 25 * t)
+    f = KE * (x - xe)
+    out = _run(k, "extrapolate", x, f, cutoff=100.0)
+    # the filter's transient: e^{-a n}, a = w_c T = 0.0628 -> < 1e-9 N after 2000 periods
+    np.testing.assert_allclose(out[2000:], f[2000:], rtol=0, atol=1e-8)
+    stiff = _run(k, "stiffness", x, f)  # without the extrapolation: k_e v tau_c missing
+    np.testing.assert_allclose(stiff[2000:] - f[2000:], KE * v * k * T, rtol=1e-9)
+
+
+def _raw(name="finger_case1_lownoise.toml"):
+    return tomllib.loads((CONFIGS / name).read_text())
+
+
+def _load(comp, name="finger_case1_lownoise.toml", **controller):
+    raw = _raw(name)
+    raw["controller"] = {**raw["controller"], "delay_compensation": comp, **controller}
+    return config.from_dict(raw, source=CONFIGS / name)
+
+
+def test_config_values():
+    cc = _load(2e-3).controller
+    assert (cc.delay_compensation, cc.delay_model, cc.delay_cutoff) == (2e-3, "extrapolate",
+                                                                        100.0)
+    cc = _load({"delay": 1e-3, "model": "fat", "cutoff": 50.0}).controller
+    assert (cc.delay_compensation, cc.delay_model, cc.delay_cutoff) == (1e-3, "fat", 50.0)
+
+
+@pytest.mark.parametrize("comp,msg", [
+    (-1e-3, "controller.delay_compensation"),
+    (2.05e-3, "20.5 control periods"),
+    (0.2, "limited to 1000"),
+    (3e-5, "use 0.0001 (1 period)"),
+    ("2 ms", "expected the compensated sensor delay"),
+    ({"delay": 2e-3, "model": "smith"}, "controller.delay_compensation.model"),
+    ({"model": "fat"}, "delay"),
+])
+def test_config_errors_are_one_line(comp, msg):
+    with pytest.raises(ConfigError) as e:
+        _load(comp)
+    assert msg in str(e.value) and "\n" not in str(e.value)
+
+
+def test_baselines_refuse_the_key():
+    from fatimp_nd.compare import configure
+
+    raw = configure(_raw("finger_case1.toml"), "seraji_indirect")
+    raw["controller"] = {**raw["controller"], "delay_compensation": 2e-3}
+    with pytest.raises(ConfigError, match="applies to controller.kind = \"fat\""):
+        config.from_dict(raw, source=CONFIGS / "finger_case1.toml")
+
+
+def _short(comp=None, duration=0.15, **sensor):
+    raw = _raw()
+    raw["simulation"] = {**raw["simulation"], "duration": duration, "dt": 1e-4}
+    raw["metrics"] = {"window_start": 0.0}
+    raw["sensor"] = {**raw.get("sensor", {}), **sensor}
+    if comp is not None:
+        raw["controller"] = {**raw["controller"], "delay_compensation": comp}
+    return config.from_dict(raw, source=CONFIGS / "finger_case1_lownoise.toml")
+
+
+def _quiet(**kw):
+    return {"notice": lambda m: None, **kw}
+
+
+def test_key_absent_or_zero_is_the_run_of_before():
+    a = CompiledRun(_short(None, delay=2e-3), **_quiet(python=True)).run()
+    b = CompiledRun(_short(0.0, delay=2e-3), **_quiet(python=True)).run()
+    for k in a.arrays:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    c = CompiledRun(_short(2e-3, delay=2e-3), **_quiet(python=True)).run()
+    assert not np.array_equal(a["f"], c["f"])  # and the key does act
+
+
+@needs_numba
+@pytest.mark.parametrize("comp", [2e-3, {"delay": 2e-3, "model": "fat"},
+                                  {"delay": 1e-3, "model": "stiffness"}])
+def test_compiled_equals_plain_python(comp):
+    exp = _short(comp, delay=2e-3, noise_std=0.1, seed=2)
+    a = CompiledRun(exp, **_quiet()).run()
+    b = CompiledRun(exp, **_quiet(python=True)).run()
+    for k in a.arrays:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
