@@ -1,0 +1,65 @@
+"""How well each force model of the sensor-delay compensation predicts the force's change
+over the delay window, on a run without delay (docs/derivation.md, "Sensor-delay
+compensation").
+
+    PYTHONPATH=. python benchmarks/delay_window.py [CONFIG] [--tau 2e-3] [--set KEY=VALUE ...]
+
+From the logged trajectory (x, f, g_hat, gdot_hat of the FAT bank; log_dt must divide
+tau), with g = k_e' (x - x_e') - f the quantity FAT estimates (fat-derivation.md), the
+true change of g over the window dg(t) = g(t) - g(t - tau) against: the change of the
+adapting g_hat(t) itself, the integral of gdot_hat over the window, and zero (the
+``"stiffness"`` model, which predicts df = k_e' dx). The residual of a model is the
+error of its f_pred; printed over the metrics window (max and RMS [N]).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import robustness  # noqa: E402
+
+from fatimp_nd import config  # noqa: E402
+from fatimp_nd.sim import simulate  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("config", nargs="?", default="configs/finger_case1_lownoise.toml")
+    ap.add_argument("--tau", type=float, default=2e-3, help="the window [s]")
+    ap.add_argument("--set", nargs="*", default=[], help="config keys, VALUE as TOML")
+    a = ap.parse_args(argv)
+    p = Path(a.config)
+    raw = robustness._set(tomllib.loads(p.read_text()), a.set)
+    exp = config.from_dict(raw, source=p)
+    tr = simulate(exp)
+    t = tr["t"]
+    dtl = float(t[1] - t[0])
+    k = int(round(a.tau / dtl))
+    ax = next(i for i, x in enumerate(exp.task.axes) if x.is_force)
+    con = exp.task.axes[ax].contact
+    x, f = tr["x"][:, ax], tr["f"][:, ax]
+    g = float(con.ke_estimate) * (x - float(con.xe_estimate)) - f  # (n,) [N]
+    gh, gdh = tr["g_hat"][:, 0], tr["gdot_hat"][:, 0]
+    sel = ((t >= exp.metrics.window_start) & (t <= exp.metrics.window_end))[k:]
+    dg = g[k:] - g[:-k]
+    cum = np.concatenate([[0.0], np.cumsum(gdh[1:] * dtl)])  # int gdot_hat dt
+    models = {"zero (stiffness)": np.zeros_like(dg), "g_hat(t) - g_hat(t - tau)":
+              gh[k:] - gh[:-k], "int gdot_hat dt over the window": cum[k:] - cum[:-k]}
+    print(f"{p.name}: window {k} x {dtl:g} s; max |dg| {np.abs(dg[sel]).max():.3f} N, "
+          f"max |df| {np.abs(f[k:] - f[:-k])[sel].max():.3f} N, "
+          f"max |k_e' dx| {np.abs(float(con.ke_estimate) * (x[k:] - x[:-k]))[sel].max():.3f} N")
+    for name, est in models.items():
+        e = (dg - est)[sel]
+        print(f"  {name:34s} residual max {np.abs(e).max():.3f} N, RMS "
+              f"{np.sqrt(np.mean(e * e)):.3f} N")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
