@@ -989,10 +989,10 @@ def _check_delay_compensation(cc: ControllerConfig, control_dt: float) -> None:
     if cc.kind != "fat" or cc.mode == "admittance":
         what = (f"controller.kind = \"{cc.kind}\"" if cc.kind != "fat"
                 else "controller.mode = \"admittance\"")
-        raise ConfigError(p, f"given with {what}: the compensation predicts the force from "
-                          "the FAT environment model (k_e', x_e', g_hat) in the torque law, "
-                          "so it applies to controller.kind = \"fat\" in the model_based and "
-                          "robust modes only")
+        raise ConfigError(p, f"given with {what}: the compensation predicts the force with "
+                          "the FAT reference's estimates (k_e', x_e', its weights) inside the "
+                          "torque law, so it applies to controller.kind = \"fat\" in the "
+                          "model_based and robust modes only")
     n = tau / control_dt
     k = int(round(n))
     if k < 1 or abs(n - k) > 1e-6 * max(1.0, n):
