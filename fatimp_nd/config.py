@@ -965,7 +965,8 @@ DELAY_MODELS = ("extrapolate", "fat", "stiffness")
 def _delay_compensation(v: Any, p: str) -> tuple[float, str, float]:
     """``controller.delay_compensation``: tau_c [s] (a number >= 0, 0 = off) or a table
     ``{delay = tau_c, model = "extrapolate" | "fat" | "stiffness", cutoff = Hz}``;
-    (tau_c, model, cutoff)."""
+    (tau_c, model, cutoff).
+    """
     d = ControllerConfig()
     model, cutoff = d.delay_model, d.delay_cutoff
     if isinstance(v, Mapping):

@@ -226,3 +226,23 @@ def test_compiled_equals_plain_python(comp):
     b = CompiledRun(exp, **_quiet(python=True)).run()
     for k in a.arrays:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+@pytest.mark.slow
+def test_shipped_delay_config_meets_the_target():
+    """configs/finger_case1_delay2ms.toml (issue 9 item 6, the 2 ms sensor delay): max force
+    error <= 0.1 N over [0.5, 1] s, no contact loss, y RMS <= 0.5 mm (measured 0.0936 N);
+    the same run without the compensation misses it (measured 0.208 N)."""
+    from fatimp_nd.results import compute_metrics
+    from fatimp_nd.sim import simulate
+
+    name = "finger_case1_delay2ms.toml"
+    raw = _raw(name)
+    assert raw["sensor"]["delay"] == 2e-3
+    m = compute_metrics(simulate(config.from_dict(raw, source=CONFIGS / name)), 0.5)
+    assert m["failure"] is None
+    assert m["x"]["force_max_error"] <= 0.1 and m["x"]["contact_losses"] == 0
+    assert m["y"]["position_rms_error"] <= 0.5e-3
+    raw["controller"]["delay_compensation"] = 0.0
+    m0 = compute_metrics(simulate(config.from_dict(raw, source=CONFIGS / name)), 0.5)
+    assert m0["x"]["force_max_error"] > 0.15

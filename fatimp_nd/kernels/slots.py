@@ -69,9 +69,9 @@ WBLOCKS += ("ZINT", "KI", "ZILIM", "ZIW")
 
 # predictor (issue 9, item 6): the sensor-delay compensation (controller.delay_compensation,
 # kernels.delay). DCOMP = 1 when on; DC_K tau_c in control periods; DC_HEAD the ring head;
-# DC_MODE 0 "fat", 1 "stiffness", 2 "extrapolate"; DCRING (nf * (DC_K + 1)) the ring of k_e' (x - x_e') [N];
-# DCORR (nf) f_pred - f_meas [N]; DCROT (2 h) cos, sin (k w tau_c); DCUF (nf) the
-# "extrapolate" low-pass state; int block DCON (nf) ring filled
+# DC_MODE 0 "fat", 1 "stiffness", 2 "extrapolate"; DCRING (nf * (DC_K + 1)) the ring of
+# k_e' (x - x_e') [N]; DCORR (nf) f_pred - f_meas [N]; DCROT (2 h) cos, sin (k w tau_c);
+# DCUF (nf) the "extrapolate" low-pass state of u [N]; int block DCON (nf) ring filled
 SCALARS += ("DCOMP", "DC_K", "DC_HEAD", "DC_MODE")
 IBLOCKS += ("DCON",)
 WBLOCKS += ("DCRING", "DCORR", "DCROT", "DCUF")
