@@ -281,10 +281,12 @@ class TaskController:
         kdc = self.law.delay_steps
         lay.set("DCOMP", int(kdc > 0))
         if kdc > 0:  # the sensor-delay compensation (kernels.delay)
+            from .exceptions import ArgumentError
             from .kernels.fat import KIND_ID as FAT_ID
 
             if nf == 0 or self.cref.kernel_id() != FAT_ID:
-                raise ValueError("delay compensation needs force axes and the FAT reference")
+                raise ArgumentError("the delay compensation needs force axes and the FAT "
+                                    "contact reference (controller.kind = \"fat\")")
             lay.set("DC_K", kdc)
             lay.set("DC_HEAD", 0)
             lay.set("DC_MODE", ("fat", "stiffness", "extrapolate").index(self.law.delay_model))
