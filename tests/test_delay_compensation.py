@@ -50,8 +50,9 @@ def _predictor(k, mode, nt=5, wb=2.0 * math.pi / 1.4, cutoff=100.0, W=None):
     lay.block("DCROT", np.concatenate([np.cos(ang), np.sin(ang)]))
     lay.block("DCRING", k + 1)
     lay.block("DCORR", 1)
-    lay.block("DCUF", 1)
+    lay.block("DCUF", 2)
     lay.sc("DT", T)
+    lay.sc("THRESH", 0.5)
     lay.sc("DCWC", 2.0 * math.pi * cutoff)
     w, iw = lay.build()
     return lay, w, iw
@@ -88,13 +89,27 @@ def test_ring_returns_the_value_k_periods_earlier():
     np.testing.assert_allclose(out - f0, KE * (x - XE) - KE * (old - XE), rtol=0, atol=1e-9)
 
 
-@pytest.mark.parametrize("mode", list(MODES))
+@pytest.mark.parametrize("mode", ["fat", "stiffness"])
 def test_a_predicted_separation_is_zero_force(mode):
     """x moving away: f_meas + k_e' (x(t) - x(t - tau_c)) < 0 is clamped to 0."""
     k, n = 5, 30
     x = 0.040 - 1e-3 * np.arange(n)  # [m], 1 mm per period away from the surface
     out = _run(k, mode, x, np.full(n, 20.0))  # 20 N measured, k_e' dx = -250 N per 5 periods
     assert out[0] == 20.0 and (out[k:] == 0.0).all()
+
+
+def test_extrapolate_holds_the_surface_through_a_contact_loss():
+    """A static surface, k_e = k_e': the robot presses, lifts off (x < x_e) and comes back.
+    While the late sensor still reads the loss (f_meas <= contact.threshold) the surface
+    is held where it was last seen, so f_pred = max(0, k_e (x - x_e)) = f(t) throughout,
+    exactly; without the hold u = -k_e' x(t - tau_c) would follow the robot's own motion."""
+    k, n, xe = 20, 1200, 0.0375
+    t = np.arange(n) * T
+    x = xe + 4e-4 * np.cos(2 * math.pi * 12 * t)  # [m], out of contact for part of each cycle
+    f = KE * np.maximum(x - xe, 0.0)
+    assert (f == 0.0).sum() > 300 and (f > 1.0).sum() > 300
+    out = _run(k, "extrapolate", x, f)
+    np.testing.assert_allclose(out[k:], f[k:], rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("mode", list(MODES))
