@@ -291,7 +291,7 @@ class TaskController:
             lay.set("DC_HEAD", 0)
             lay.set("DC_MODE", ("fat", "stiffness", "extrapolate").index(self.law.delay_model))
             lay.sc("DCWC", 2.0 * math.pi * self.law.delay_cutoff)  # [rad/s]
-            lay.block("DCUF", 2 * nf)  # (2 nf,) [N]: low-pass state of u, u held
+            lay.block("DCUF", nf)  # (nf,) [N]: the low-pass state of u
             lay.block("DCRING", nf * (kdc + 1))  # (nf, kdc + 1) [N]
             lay.block("DCORR", nf)  # (nf,) [N]
             lay.iblock("DCON", np.zeros(nf, dtype=np.int64))

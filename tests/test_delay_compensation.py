@@ -50,9 +50,8 @@ def _predictor(k, mode, nt=5, wb=2.0 * math.pi / 1.4, cutoff=100.0, W=None):
     lay.block("DCROT", np.concatenate([np.cos(ang), np.sin(ang)]))
     lay.block("DCRING", k + 1)
     lay.block("DCORR", 1)
-    lay.block("DCUF", 2)
+    lay.block("DCUF", 1)
     lay.sc("DT", T)
-    lay.sc("THRESH", 0.5)
     lay.sc("DCWC", 2.0 * math.pi * cutoff)
     w, iw = lay.build()
     return lay, w, iw
@@ -98,18 +97,20 @@ def test_a_predicted_separation_is_zero_force(mode):
     assert out[0] == 20.0 and (out[k:] == 0.0).all()
 
 
-def test_extrapolate_holds_the_surface_through_a_contact_loss():
+def test_no_prediction_while_the_late_sensor_sees_no_contact():
     """A static surface, k_e = k_e': the robot presses, lifts off (x < x_e) and comes back.
-    While the late sensor still reads the loss (f_meas <= contact.threshold) the surface
-    is held where it was last seen, so f_pred = max(0, k_e (x - x_e)) = f(t) throughout,
-    exactly; without the hold u = -k_e' x(t - tau_c) would follow the robot's own motion."""
+    While the late sensor reads zero (the loss, seen tau_c late) nothing is predicted,
+    f_pred = f_meas = 0; once it reads a contact again f_pred = max(0, k_e (x - x_e)) = f(t)
+    exactly (udot restarts from zero at the touch)."""
     k, n, xe = 20, 1200, 0.0375
     t = np.arange(n) * T
     x = xe + 4e-4 * np.cos(2 * math.pi * 12 * t)  # [m], out of contact for part of each cycle
     f = KE * np.maximum(x - xe, 0.0)
-    assert (f == 0.0).sum() > 300 and (f > 1.0).sum() > 300
-    out = _run(k, "extrapolate", x, f)
-    np.testing.assert_allclose(out[k:], f[k:], rtol=0, atol=1e-9)
+    fm = f[np.maximum(np.arange(n) - k, 0)]  # what the late sensor reads
+    assert (fm == 0.0).sum() > 300 and (fm > 1.0).sum() > 300
+    for mode in MODES:
+        out = _run(k, mode, x, f)
+        np.testing.assert_allclose(out, np.where(fm > 0.0, f, 0.0), rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("mode", list(MODES))

@@ -25,18 +25,20 @@ the window with its dirty derivative (cutoff DCWC),
 
 exact for k_e = k_e' and a surface moving linearly over the window; with k_e != k_e'
 the error is (k_e - k_e') times x's departure from a straight line over the window.
-While the delayed force is at most ``contact.threshold`` (a contact loss seen late, or
-the first tau_c after the contact start) the delayed pair does not see the surface:
-``"extrapolate"`` then holds the last u (the surface where it was last seen),
-f_pred = k_e' x(t) + u_held, and restarts udot from zero at the next touch. Every model
+While the delayed force is zero (a contact loss seen late, or the first tau_c after the
+contact start) the delayed pair does not see the surface and no model predicts:
+f_pred = f_meas (a held surface would assume it where it was last seen or where the robot
+was at the scheduled contact, which on panda_wipe, 54 um short, made the arm retreat and
+diverge; the live u would follow the robot's own motion, which on the finger after a
+loss gave 250 N spikes); ``"extrapolate"`` restarts udot from zero at the next touch. Every model
 clamps f_pred >= 0 (the contact is unilateral: a predicted separation is zero force, as
 the sensor would read).
 
 Blocks: DCRING (nf x (DC_K + 1), a row per axis) the ring of k_e' (x - x_e') [N] over
 the last DC_K control periods; DCORR (nf) the correction f_pred - f_meas [N]; DCROT (2 h)
-cos(k w tau_c), then sin(k w tau_c), k = 1..h; DCUF (2 nf) the low-pass state of u,
-then the last u seen in contact [N];
-int block DCON (nf): the axis' ring is filled (from its contact start). Scalars: DCOMP
+cos(k w tau_c), then sin(k w tau_c), k = 1..h; DCUF (nf) the low-pass state of u [N];
+int block DCON (nf): 0 before the axis' contact start, 1 its ring is filled, 2 no
+contact seen by the late sensor since the last step. Scalars: DCOMP
 (on), DC_K (tau_c in control periods, >= 1), DC_HEAD (ring head), DC_MODE (0 ``"fat"``,
 1 ``"stiffness"``, 2 ``"extrapolate"``); SC: DCWC the cutoff of udot [rad/s].
 """
@@ -53,7 +55,8 @@ def delay_correction(w, iw):
     tau_c udot (``"extrapolate"``) or minus W_g . (Z(t) - Z(t - DC_K T)) (``"fat"``), from
     CX, FMEAS, FXE, FIKE and the bank's W and ZZD; then f_pred >= 0.
 
-    Zero while the axis is out of contact; at the first step in contact the ring is
+    Zero while the axis is out of contact or the measured force is zero (the late sensor
+    sees no contact: a loss, the first tau_c); at the first step in contact the ring is
     filled with the present value (the x window then grows from zero to tau_c: nothing
     is extrapolated to before the contact). Called once per control period before the
     measured force is read (kernels.control.ctrl_targets), when ZZD still holds the
@@ -70,7 +73,6 @@ def delay_correction(w, iw):
     sc = iw[s.O_SC]
     tau, wc = k * w[sc + s.S_DT], w[sc + s.S_DCWC]
     al = min(wc * w[sc + s.S_DT], 1.0)
-    thr = w[sc + s.S_THRESH]  # [N] contact.threshold: the delayed force shows the contact
     h = (iw[s.DC_HEAD] + 1) % n  # the slot of now; (h + 1) % n holds k periods ago
     iw[s.DC_HEAD] = h
     old = (h + 1) % n
@@ -89,20 +91,19 @@ def delay_correction(w, iw):
             iw[on + a] = 1
         w[r + h] = fx
         c = fx - w[r + old]
+        f0 = w[fm + iw[fil + a]]
+        if not f0 > 0.0:  # the late sensor sees no contact (a loss, the first tau_c)
+            iw[on + a] = 2  # nothing to extrapolate from: f_pred = f_meas
+            w[corr + a] = 0.0
+            continue
         if mode == MODE_EXTRAPOLATE:  # u = f_meas - k_e' x(t - tau_c), extrapolated
-            f0 = w[fm + iw[fil + a]]
             u = f0 - w[r + old]
-            if fresh:
+            if fresh or iw[on + a] == 2:  # a first touch: udot starts from 0
                 w[uf + a] = u
-                w[uf + nf + a] = u
-            if fresh or f0 > thr:  # the delayed pair touches: u is the surface
-                ud = wc * (u - w[uf + a])  # dirty derivative of u [N/s]
-                w[uf + a] += (u - w[uf + a]) * al
-                w[uf + nf + a] = u
-                c += tau * ud
-            else:  # not seen (a loss, the first tau_c): the surface held where last seen
-                w[uf + a] = w[uf + nf + a]  # udot restarts from 0 at the next touch
-                c = fx + w[uf + nf + a] - f0  # f_pred = k_e' (x - x_e') + u_held
+                iw[on + a] = 1
+            ud = wc * (u - w[uf + a])  # dirty derivative of u [N/s]
+            w[uf + a] += (u - w[uf + a]) * al
+            c += tau * ud
         elif mode == MODE_FAT:
             wkx = Wo + (6 * a + 1) * nt  # row W_kx; W_kd is two rows on
             wkd = Wo + (6 * a + 3) * nt
@@ -116,7 +117,6 @@ def delay_correction(w, iw):
                 dg += (w[wkx + jc] - w[wkd + jc]) * dzc
                 dg += (w[wkx + jc + 1] - w[wkd + jc + 1]) * dzs
             c -= dg
-        f0 = w[fm + iw[fil + a]]
         if f0 + c < 0.0:  # a surface only pushes: f_pred >= 0 (a predicted separation)
             c = -f0
         w[corr + a] = c
