@@ -287,10 +287,12 @@ class TaskController:
         kdc = self.law.delay_steps
         lay.set("DCOMP", int(kdc > 0))
         if kdc > 0:  # the sensor-delay compensation (kernels.delay)
-            from .exceptions import ArgumentError
+            from .controllers.fat import FatContactTarget
             from .kernels.fat import KIND_ID as FAT_ID
 
-            if nf == 0 or self.cref.kernel_id() != FAT_ID:
+            dref = self.cref
+            if (nf == 0 or not isinstance(dref, FatContactTarget)
+                    or dref.kernel_id() != FAT_ID):
                 raise ArgumentError("the delay compensation needs force axes and the FAT "
                                     "contact reference (controller.kind = \"fat\")")
             lay.set("DC_K", kdc)
@@ -301,7 +303,7 @@ class TaskController:
             lay.block("DCRING", nf * (kdc + 1))  # (nf, kdc + 1) [N]
             lay.block("DCORR", nf)  # (nf,) [N]
             lay.iblock("DCON", np.zeros(nf, dtype=np.int64))
-            basis = self.cref.bank.basis  # Z(t - tau_c): Z(t) rotated back per harmonic
+            basis = dref.bank.basis  # Z(t - tau_c): Z(t) rotated back per harmonic
             ang = basis.w * kdc * self.dt * np.arange(1, basis.h + 1)  # (h,) [rad]
             lay.block("DCROT", np.concatenate([np.cos(ang), np.sin(ang)]))  # (2 h,)
         for name, v in (("DT", self.dt), ("WC", self.wc), ("THRESH", self.threshold),
