@@ -521,34 +521,40 @@ def planned_path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
     ts.update_kinematics(q, np.zeros(robot.nv))
     x_start = ts.x.copy()
 
-    def target(t: float) -> tuple[np.ndarray, np.ndarray]:
-        x = np.empty(len(axes))
-        xd = np.empty(len(axes))
-        for i, a in enumerate(axes):
-            if a.is_force and t >= tc:
-                c, fd = a.contact, a.desired_force
-                assert c is not None and fd is not None  # a force axis has both (config)
-                x[i] = c.xe_estimate + fd.value(t) / c.ke_estimate
-                xd[i] = fd.d1(t) / c.ke_estimate
-            elif a.desired_position is None:
-                x[i], xd[i] = x_start[i], 0.0
-            else:
-                x[i], xd[i], _ = a.desired_position.eval(t)
-        return x, xd
+    # the targets (n, m) and their rates (n, m): each profile evaluated at every time in one
+    # kernel call (eval_many: row i is eval(times[i]) bit for bit)
+    XT = np.empty((n, len(axes)))
+    XDT = np.empty((n, len(axes)))
+    for i, a in enumerate(axes):
+        XT[:, i], XDT[:, i] = x_start[i], 0.0
+        if a.desired_position is not None:
+            XT[:, i], XDT[:, i] = a.desired_position.eval_many(times)[:, :2].T
+        if a.is_force:
+            c, fd = a.contact, a.desired_force
+            assert c is not None and fd is not None  # a force axis has both (config)
+            on = times >= tc
+            fv = fd.eval_many(times[on])  # (n_on, 3)
+            XT[on, i] = c.xe_estimate + fv[:, 0] / c.ke_estimate
+            XDT[on, i] = fv[:, 1] / c.ke_estimate
 
     Q = np.zeros((n, robot.nq))
     V = np.zeros((n, robot.nv))
     ratio = np.zeros(n)
     X = np.zeros((n, len(axes)))
-    for k, t in enumerate(times):
-        x_t, xd_t = target(float(t))
-        for _ in range(5):  # Newton steps onto the target
-            ts.update_kinematics(q, np.zeros(robot.nv))
+    zero = np.zeros(robot.nv)
+    for k in range(n):
+        x_t, xd_t = XT[k], XDT[k]
+        # ts holds the kinematics at q (q0, or the previous sample's end): each update is
+        # made once per configuration (the same numbers as recomputing them)
+        for it in range(5):  # Newton steps onto the target
+            if it:
+                ts.update_kinematics(q, zero)
             dx = x_t - ts.x
             if float(np.max(np.abs(dx))) < 1e-9:
                 break
             q = pin.integrate(m, q, np.linalg.pinv(ts.J, rcond=1e-6) @ dx)
-        ts.update_kinematics(q, np.zeros(robot.nv))
+        else:
+            ts.update_kinematics(q, zero)
         Js = ts.J * scale[:, None]
         sv = np.linalg.svd(Js, compute_uv=False)
         ratio[k] = sv[-1] / sv[0] if sv[0] > 0 else 0.0
@@ -638,7 +644,7 @@ def step_findings(exp: Experiment, parts: Parts) -> list[Finding]:
     for i, a in enumerate(axes):
         if a.desired_position is None:
             continue
-        v = np.array([a.desired_position.eval(float(t))[1:] for t in times])  # (N, 2)
+        v = a.desired_position.eval_many(times)[:, 1:]  # (N, 2): eval row by row, bit for bit
         d1 = np.concatenate([[0.0], v[:, 0]])
         d2 = np.abs(np.concatenate([[0.0], v[:, 1]]))
         jump = np.diff(d1)
