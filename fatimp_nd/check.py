@@ -38,8 +38,13 @@ actuator's.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import hashlib
 import math
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -496,6 +501,70 @@ def characteristic_length(robot, q0: np.ndarray, frame: str) -> float:
     return max(float(np.linalg.norm(p)), 0.1)
 
 
+#: the planned path's arrays, in the order :func:`planned_path` returns them
+_PATH_ARRAYS = ("times", "Q", "V", "ratio", "X")
+#: files kept in the planned-path cache (the oldest beyond this are removed)
+PATH_CACHE_FILES = 256
+#: fields of the config's dataclasses the planned path does not read (left out of its
+#: cache key, so a change of gains finds the path of the run before): by class name
+_PATH_KEY_SKIP = {"AxisConfig": ("free_space", "surface", "fat"),
+                  "ContactGains": ("b_d", "k_d", "k_f", "auto", "bandwidth")}
+
+
+def _canon(x) -> object:
+    """A deterministic, complete text form of a config value for the cache key: the
+    dataclass fields (but ``_PATH_KEY_SKIP``'s) recursively, arrays by dtype, shape and
+    bytes, anything else by its repr (profiles: their parameters, floats exactly).
+    """
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        skip = _PATH_KEY_SKIP.get(type(x).__name__, ())
+        return (type(x).__name__,) + tuple((f.name, _canon(getattr(x, f.name)))
+                                           for f in dataclasses.fields(x) if f.name not in skip)
+    if isinstance(x, (tuple, list)):
+        return tuple(_canon(v) for v in x)
+    if isinstance(x, np.ndarray):
+        return ("ndarray", x.dtype.str, x.shape, x.tobytes().hex())
+    return repr(x)
+
+
+@functools.cache
+def _source_stamp() -> str:
+    """(name, mtime, size) of every source file of the package: a code change is a new key
+    (once per process: the code that runs is the code imported).
+    """
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        st = f.stat()
+        h.update(f"{f.relative_to(root)}:{st.st_mtime_ns}:{st.st_size};".encode())
+    return h.hexdigest()
+
+
+def path_cache_key(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES) -> str:
+    """sha256 of everything :func:`planned_path` reads: the nominal Pinocchio model (its
+    serialisation: joints, placements, frames, inertias), q0, the task (frame, axes,
+    rotations, desired positions and forces, the contact estimates x_e', k_e'; not the
+    gains), the contact time, the duration, ``n`` and the package's source files.
+    Whatever :func:`_planned_path` comes to read must be part of this key.
+    """
+    h = hashlib.sha256()
+    for part in (_source_stamp(), parts.robot.model.saveToString(),
+                 repr(_canon(np.asarray(parts.q0, dtype=float))), repr(_canon(exp.task)),
+                 repr(exp.contact.time), repr(exp.simulation.duration), repr(int(n))):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def path_cache_dir() -> Path:
+    """Where planned paths are cached: ``paths/`` in the kernels' cache base
+    (``$FATIMP_CACHE_DIR``, ``$NUMBA_CACHE_DIR`` or ``~/.cache/fatimp_nd/numba``).
+    """
+    from .kernels import jit
+
+    return jit.cache_base() / "paths"
+
+
 def planned_path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
     """Joint configurations along the planned task path by differential IK from q0.
 
@@ -504,7 +573,41 @@ def planned_path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
     penetration, x_e' + f_d / k_e'. Returns times (n,), q (n, nq), joint speeds (n, nv)
     [rad/s | m/s] from J^+ xdot_d, the scaled task Jacobians' sigma_min / sigma_max (n,)
     and the task coordinates reached (n, m).
+
+    Cached on disk (:func:`path_cache_dir`, keyed by :func:`path_cache_key`; the arrays
+    stored exactly, so a hit returns what :func:`_planned_path` computes, bit for bit);
+    ``FATIMP_PATH_CACHE=0`` turns the cache off, an unwritable directory skips it.
     """
+    if os.environ.get("FATIMP_PATH_CACHE", "1") == "0":
+        return _planned_path(exp, parts, n)
+    key = path_cache_key(exp, parts, n)
+    d = path_cache_dir()
+    f = d / f"{key}.npz"
+    nq, nv, m = parts.robot.nq, parts.robot.nv, len(exp.task.axes)
+    shapes = {"times": (n,), "Q": (n, nq), "V": (n, nv), "ratio": (n,), "X": (n, m)}
+    try:
+        with np.load(f, allow_pickle=False) as z:
+            out = tuple(np.array(z[k], dtype=np.float64) for k in _PATH_ARRAYS)
+        if all(a.shape == shapes[k] for k, a in zip(_PATH_ARRAYS, out, strict=True)):
+            return out
+    except Exception:  # noqa: BLE001 - absent, unreadable or damaged: compute it again
+        pass
+    out = _planned_path(exp, parts, n)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        tmp = d / f".{key}.{os.getpid()}.tmp.npz"
+        np.savez(tmp, **dict(zip(_PATH_ARRAYS, out, strict=True)))
+        os.replace(tmp, f)  # atomic: a reader sees the whole file or none
+        old = sorted(d.glob("*.npz"), key=lambda p: p.stat().st_mtime)
+        for p in old[:max(len(old) - PATH_CACHE_FILES, 0)]:
+            p.unlink(missing_ok=True)
+    except OSError:
+        pass  # a read-only or full cache directory: the path is computed every time
+    return out
+
+
+def _planned_path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
+    """:func:`planned_path` computed (no cache)."""
     from .build import resolve_auto, start_relative
 
     robot = parts.robot
@@ -542,8 +645,9 @@ def planned_path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
     ratio = np.zeros(n)
     X = np.zeros((n, len(axes)))
     zero = np.zeros(robot.nv)
+    JS = np.empty((n, len(axes), robot.nv))  # the task Jacobian at each sample's q
     for k in range(n):
-        x_t, xd_t = XT[k], XDT[k]
+        x_t = XT[k]
         # ts holds the kinematics at q (q0, or the previous sample's end): each update is
         # made once per configuration (the same numbers as recomputing them)
         for it in range(5):  # Newton steps onto the target
@@ -555,11 +659,12 @@ def planned_path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
             q = pin.integrate(m, q, np.linalg.pinv(ts.J, rcond=1e-6) @ dx)
         else:
             ts.update_kinematics(q, zero)
-        Js = ts.J * scale[:, None]
-        sv = np.linalg.svd(Js, compute_uv=False)
-        ratio[k] = sv[-1] / sv[0] if sv[0] > 0 else 0.0
-        V[k] = np.linalg.pinv(ts.J, rcond=1e-6) @ xd_t
-        Q[k], X[k] = q, ts.x
+        Q[k], X[k], JS[k] = q, ts.x, ts.J
+    # the same LAPACK calls per sample, stacked: (n, m) singular values, (n, nv, m) J^+
+    sv = np.linalg.svd(JS * scale[None, :, None], compute_uv=False)
+    ok = sv[:, 0] > 0
+    ratio[ok] = sv[ok, -1] / sv[ok, 0]
+    V[:] = np.matmul(np.linalg.pinv(JS, rcond=1e-6), XDT[:, :, None])[:, :, 0]
     return times, Q, V, ratio, X
 
 
