@@ -118,6 +118,21 @@ def _support(model: pin.Model, jid: int) -> np.ndarray:
     return sup
 
 
+def same_kinematics(a: pin.Model, b: pin.Model) -> bool:
+    """True if a and b have the same kinematic tree, exactly: joints (type, axis, indices),
+    parents, joint placements and the number of frames. On such models
+    ``computeAllTerms`` and ``computeJointJacobians`` at one q give the same joint
+    placements and joint Jacobians, bit for bit (the same forward pass); the inertias may
+    differ (a ``[plant]`` table's perturbed masses).
+    """
+    if a is b:
+        return True
+    if (a.nq, a.nv, a.njoints, len(a.frames)) != (b.nq, b.nv, b.njoints, len(b.frames)):
+        return False
+    return all(a.parents[i] == b.parents[i] and a.joints[i] == b.joints[i]
+               and a.jointPlacements[i] == b.jointPlacements[i] for i in range(1, a.njoints))
+
+
 @dataclass
 class Timing:
     """Seconds spent: packing, loading/compiling the kernels, the step loop."""
@@ -287,6 +302,15 @@ class CompiledRun:
         self._views = {"C": _data_views(self.cdata, self.cjid),
                        "P": _data_views(self.pdata, self.pjid)}
         self._point_at_views()
+        # pin.aba on the plant's Data, every step a control step, the plant's kinematic
+        # tree the controller's: the contact kinematics read the joint placement and the
+        # joint Jacobians that the controller's computeAllTerms made at this very q (the
+        # numbers computeJointJacobians would make on the plant's Data, bit for bit); the
+        # pointers are switched for the loop only (run()), the plant's own outside it
+        self.kin_from_ctrl = (self.forward == "aba" and not self.shared
+                              and self.c_every == 1 and not self.lists
+                              and self.pjid == self.cjid
+                              and same_kinematics(self.cmodel, self.pmodel))
         try:
             w, iw = lay.build()
         except NotImplementedError as e:  # a profile type without a program
@@ -349,16 +373,20 @@ class CompiledRun:
         model, data, fid = self.cmodel, self.cdata, self.cfid
         pin.updateFramePlacement(model, data, fid)
         oMf = data.oMf[fid]
-        pm, pd, pf = self.pmodel, self.pdata, self.pfid
-        pin.updateFramePlacement(pm, pd, pf)
         refs = {"J6": pin.getFrameJacobian(model, data, fid, _LWA).reshape(6, nv).ravel(),
                 "VEL6": pin.getFrameVelocity(model, data, fid, _LWA).vector,
                 "ACC6": pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector,
                 "RF": np.concatenate([np.asarray(oMf.rotation).ravel(order="F"),
-                                      oMf.translation]),
-                "J6P": pin.getFrameJacobian(pm, pd, pf, _LWA).reshape(6, nv).ravel(),
-                "RFP": np.concatenate([np.asarray(pd.oMf[pf].rotation).ravel(order="F"),
-                                       pd.oMf[pf].translation])}
+                                      oMf.translation])}
+        # the plant's frame from the Data its kinematics were read from (kin_from_ctrl:
+        # the controller's, the same kinematic tree)
+        pm, pf = self.pmodel, self.pfid
+        pd = self.cdata if (self.kin_from_ctrl and self.iw[s.ptr_slot("P_J")]
+                            == self.jit.address(self._views["C"]["J"])) else self.pdata
+        pin.updateFramePlacement(pm, pd, pf)
+        refs["J6P"] = pin.getFrameJacobian(pm, pd, pf, _LWA).reshape(6, nv).ravel()
+        refs["RFP"] = np.concatenate([np.asarray(pd.oMf[pf].rotation).ravel(order="F"),
+                                      pd.oMf[pf].translation])
         for name, ref in refs.items():
             o = lay.off[name]
             mine = np.asarray(w[o:o + ref.size], dtype=float)
@@ -400,16 +428,28 @@ class CompiledRun:
         gc_was = gc.isenabled()
         gc.disable()
         try:
+            if self.kin_from_ctrl:
+                self._plant_kinematics_from_ctrl(True)
             st = self._loop(progress, bypass_dispatch, check)
             if st == _RESTART:
                 self.reset()
                 self._enable_copy_mode()
                 st = self._loop(progress, bypass_dispatch, False)
         finally:
+            if self.kin_from_ctrl:
+                self._plant_kinematics_from_ctrl(False)
             if gc_was:
                 gc.enable()
         self.timing.loop = time.perf_counter() - t1
         return self._finish(st)
+
+    def _plant_kinematics_from_ctrl(self, on: bool) -> None:
+        """Point the plant's joint-placement and joint-Jacobian slots (P_R, P_P, P_J) at
+        the controller Data's (on; :attr:`kin_from_ctrl`) or back at the plant's own.
+        """
+        views = self._views["C" if on else "P"]
+        for n in ("R", "P", "J"):
+            self.iw[s.ptr_slot(f"P_{n}")] = self.jit.address(views[n])
 
     def _enable_copy_mode(self) -> None:
         self.notice("fatimp: pin.Data's memory is not what the kernels expect here (views "
@@ -522,28 +562,40 @@ class CompiledRun:
         """Steps k0 .. k1 - 1 with ``pin.aba`` on the plant's Data (Euclidean joints, no
         copy mode): the Pinocchio calls of the Python plant, in its order.
         """
-        E = self.K.sim
         w, iw, q, v, tt = self.w, self.iw, self.q, self.v, self.tautot
         cjj, cat, aba = pin.computeJointJacobians, pin.computeAllTerms, pin.aba
         cm, cd, pm, pd = self.cmodel, self.cdata, self.pmodel, self.pdata
-        ce, pre, post, ENTRY = self.c_every, E.E_PRE, E.E_POST, s.ENTRY
+        ce = self.c_every
         fric = bool(iw[s.HASFRIC])
+        # E_PRE_T and E_POST_T alternate by themselves: the kernel sets the next one
+        iw[s.ENTRY] = self.K.sim.E_PRE_T
+        st = GO
+        if self.kin_from_ctrl and not fric:  # every step a control step
+            for _ in range(k0, k1):
+                cat(cm, cd, q, v)
+                st = entry(w, iw)  # E_PRE_T
+                if st:
+                    break
+                aba(pm, pd, q, v, tt)
+                st = entry(w, iw)  # E_POST_T
+                if st:
+                    break
+            return st
+        own = not self.kin_from_ctrl
         if fric:  # ABA adds the armature A + dt D(v) to M (Plant.advance)
             arm, arm_step = pm.armature, self.lay.view("PFARM")
-        st = GO
         for k in range(k0, k1):
-            cjj(pm, pd, q)
+            if own:
+                cjj(pm, pd, q)
             if k % ce == 0:
                 cat(cm, cd, q, v)
-            iw[ENTRY] = pre
-            st = entry(w, iw)
+            st = entry(w, iw)  # E_PRE_T
             if st:
                 break
             if fric:
                 arm[:] = arm_step
             aba(pm, pd, q, v, tt)
-            iw[ENTRY] = post
-            st = entry(w, iw)
+            st = entry(w, iw)  # E_POST_T
             if st:
                 break
         if fric:

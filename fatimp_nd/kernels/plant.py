@@ -30,13 +30,22 @@ GO, DONE, NONFINITE, JOINT_LIMIT, INTEGRATE = 0, 1, 2, 3, 5
 
 
 @kernel
+def plant_frame(w, iw):
+    """The task frame's LWA Jacobian J6P and placement RFP from the plant Data's views
+    (P_R, P_P: the parent joint's placement; P_J: the joint Jacobians).
+    """
+    j6 = iw[s.O_J6P]
+    frame_lwa(w, iw, iw[s.NV], s.P_R, s.P_P, s.P_J, s.P_R, s.P_R, s.P_R, s.P_R,
+              iw[s.O_RIFP], iw[s.O_PIFP], iw[s.O_SUP_P], j6, j6, j6, iw[s.O_RFP], False)
+
+
+@kernel
 def plant_kinematics(w, iw):
     """``TaskSpace.update_contact`` on the plant's Data: PX, PXDOT (= J v), PJ, PPOS."""
     m, nv = iw[s.M], iw[s.NV]
     j6, rf = iw[s.O_J6P], iw[s.O_RFP]
     if not iw[s.FRAMECOPY]:
-        frame_lwa(w, iw, nv, s.P_R, s.P_P, s.P_J, s.P_R, s.P_R, s.P_R, s.P_R,
-                  iw[s.O_RIFP], iw[s.O_PIFP], iw[s.O_SUP_P], j6, j6, j6, rf, False)
+        plant_frame(w, iw)
     task_map(w, iw, m, nv, j6, j6, j6, rf, iw[s.O_R_REF] + 9, iw[s.O_PX], iw[s.O_PXDOT],
              iw[s.O_PJ], iw[s.O_PJ], iw[s.O_PPOS], False, iw[s.O_V])
 
@@ -55,24 +64,39 @@ def env_force(w, iw, t):
     """``Environment.evaluate`` at time t [s] from the task position PX and velocity
     PXDOT: FTRUE, XE, KE (m).
     """
-    px, pxd = iw[s.O_PX], iw[s.O_PXDOT]
-    ft, xe_, ke_, sd = iw[s.O_FTRUE], iw[s.O_XE], iw[s.O_KE], iw[s.O_SDAMP]
-    ax, xep, kep = iw[s.IO_SAXIS], iw[s.IO_XEPROF], iw[s.IO_KEPROF]
     if iw[s.ENV_REAL]:
         contact_realistic(w, iw, t)
         return
     for k in range(iw[s.NSURF]):
-        i = iw[ax + k]
-        xe, xe_d, _ = prof_eval(w, iw, iw[xep + k], t)
-        ke, _, _ = prof_eval(w, iw, iw[kep + k], t)
-        w[xe_ + i] = xe
-        w[ke_ + i] = ke
-        pen = w[px + i] - xe
-        if pen > 0.0:
-            val = ke * pen + w[sd + k] * (w[pxd + i] - xe_d)
-            w[ft + i] = val if val > 0.0 else 0.0
-        else:
-            w[ft + i] = 0.0
+        surface_normal(w, iw, k, t, False)
+
+
+@kernel
+def surface_normal(w, iw, k, t, hunt):
+    """Surface k at time t [s]: x_e(t), k_e(t) into XE, KE of its axis i, the normal force
+    f_n = max(k_e d + c ddot (+ lambda d^n ddot with ``hunt``), 0) [N] into FTRUE (0 off
+    the surface), d = x - x_e the penetration, ddot = xdot - xe_dot. Returns (i, f_n,
+    d > 0).
+    """
+    i = iw[iw[s.IO_SAXIS] + k]
+    xe, xe_d, _ = prof_eval(w, iw, iw[iw[s.IO_XEPROF] + k], t)
+    ke, _, _ = prof_eval(w, iw, iw[iw[s.IO_KEPROF] + k], t)
+    w[iw[s.O_XE] + i] = xe
+    w[iw[s.O_KE] + i] = ke
+    ft = iw[s.O_FTRUE]
+    pen = w[iw[s.O_PX] + i] - xe
+    if pen <= 0.0:
+        w[ft + i] = 0.0
+        return i, 0.0, False
+    rate = w[iw[s.O_PXDOT] + i] - xe_d
+    val = ke * pen + w[iw[s.O_SDAMP] + k] * rate
+    if hunt:
+        hc = w[iw[s.O_SHC] + k]
+        if hc > 0.0:
+            val += hc * math.pow(pen, w[iw[s.O_SHCN] + k]) * rate
+    fn = val if val > 0.0 else 0.0
+    w[ft + i] = fn
+    return i, fn, True
 
 
 @kernel
@@ -80,31 +104,16 @@ def contact_realistic(w, iw, t):
     """``Environment._evaluate_realistic``: Hunt-Crossley damping lambda d^n ddot and the
     tangential friction mu f_n tanh(s / v_eps) v_t / s + c_t v_t on the tangent axes.
     """
-    px, pxd = iw[s.O_PX], iw[s.O_PXDOT]
-    ft, xe_, ke_, sd = iw[s.O_FTRUE], iw[s.O_XE], iw[s.O_KE], iw[s.O_SDAMP]
-    ax, xep, kep = iw[s.IO_SAXIS], iw[s.IO_XEPROF], iw[s.IO_KEPROF]
-    hc, hcn, mu, fv, vf, hasf = (iw[s.O_SHC], iw[s.O_SHCN], iw[s.O_SMU], iw[s.O_SFV],
-                                 iw[s.O_SVF], iw[s.O_SHASF])
+    pxd, ft = iw[s.O_PXDOT], iw[s.O_FTRUE]
+    mu, fv, vf, hasf = iw[s.O_SMU], iw[s.O_SFV], iw[s.O_SVF], iw[s.O_SHASF]
     tan = iw[s.IO_TANAX]
     nt = iw[s.NTAN]
     for j in range(nt):
         w[ft + iw[tan + j]] = 0.0
     for k in range(iw[s.NSURF]):
-        i = iw[ax + k]
-        xe, xe_d, _ = prof_eval(w, iw, iw[xep + k], t)
-        ke, _, _ = prof_eval(w, iw, iw[kep + k], t)
-        w[xe_ + i] = xe
-        w[ke_ + i] = ke
-        pen = w[px + i] - xe
-        if pen <= 0.0:
-            w[ft + i] = 0.0
+        _, fn, touching = surface_normal(w, iw, k, t, True)
+        if not touching:
             continue
-        rate = w[pxd + i] - xe_d
-        val = ke * pen + w[sd + k] * rate
-        if w[hc + k] > 0.0:
-            val += w[hc + k] * math.pow(pen, w[hcn + k]) * rate
-        fn = val if val > 0.0 else 0.0
-        w[ft + i] = fn
         if w[hasf + k] != 0.0:
             s2 = 0.0
             for j in range(nt):

@@ -50,6 +50,7 @@ from .plant import (
     integrate,
     joint_friction,
     plant_contact,
+    plant_frame,
     plant_kinematics,
     total_torque,
 )
@@ -112,6 +113,16 @@ def sim_checks(w, iw):
 
 
 @kernel
+def step_end(w, iw):
+    """After the velocity update: INTEGRATE for non-Euclidean joints (the driver
+    integrates q), else the state checks.
+    """
+    if not iw[s.EUCLID]:
+        return INTEGRATE
+    return sim_checks(w, iw)
+
+
+@kernel
 def sim_step(w, iw):
     """One plant step with the forward dynamics from the plant Data's M (FDMODE 0)."""
     st = sim_pre(w, iw)
@@ -122,23 +133,25 @@ def sim_step(w, iw):
     if not forward_dynamics(w, iw, reuse):
         return NONFINITE
     integrate(w, iw, iw[s.O_ACCEL])
-    if not iw[s.EUCLID]:
-        return INTEGRATE
-    return sim_checks(w, iw)
+    return step_end(w, iw)
 
 
 @kernel
-def sim_post(w, iw):
-    """After ``pin.aba`` (FDMODE 1): integrate from data.ddq, checks."""
+def integrate_ddq(w, iw):
+    """ACCEL = the plant Data's ddq (after ``pin.aba``); v += dt a, q += dt v."""
     nv = iw[s.NV]
     ddq = view(iw, s.P_DDQ, nv)
     a = iw[s.O_ACCEL]
     for j in range(nv):
         w[a + j] = ddq[j]
     integrate(w, iw, a)
-    if not iw[s.EUCLID]:
-        return INTEGRATE
-    return sim_checks(w, iw)
+
+
+@kernel
+def sim_post(w, iw):
+    """After ``pin.aba`` (FDMODE 1): integrate from data.ddq, checks."""
+    integrate_ddq(w, iw)
+    return step_end(w, iw)
 
 
 @kernel
@@ -163,9 +176,7 @@ def frame_only(w, iw):
         frame_lwa(w, iw, nv, s.C_R, s.C_P, s.C_J, s.C_VL, s.C_VA, s.C_AL, s.C_AA,
                   iw[s.O_RIF], iw[s.O_PIF], iw[s.O_SUP_C], iw[s.O_J6], iw[s.O_VEL6],
                   iw[s.O_ACC6], iw[s.O_RF], True)
-        frame_lwa(w, iw, nv, s.P_R, s.P_P, s.P_J, s.P_R, s.P_R, s.P_R, s.P_R,
-                  iw[s.O_RIFP], iw[s.O_PIFP], iw[s.O_SUP_P], iw[s.O_J6P], iw[s.O_J6P],
-                  iw[s.O_J6P], iw[s.O_RFP], False)
+        plant_frame(w, iw)
     return GO
 
 
@@ -174,7 +185,7 @@ def frame_only(w, iw):
 (E_STEP, E_PRE, E_POST, E_CHECKS, E_CTRL, E_FRAME, E_CTRL_T, E_REF, E_B1, E_BASIS,
  E_BANK_EST, E_BANK_RATES, E_BANK_DERIV, E_BANK_INT, E_SENSOR, E_ENV, E_TASK, E_TASK_CONTACT,
  E_ADV_PRE, E_ADV_POST, E_CTRL_A, E_CTRL_B, E_CTRL_BB, E_BASIS_EXACT, E_CLIP, E_LOG,
- E_INNER, E_ACTUATE, E_FRICTION) = range(29)
+ E_INNER, E_ACTUATE, E_FRICTION, E_PRE_T, E_POST_T) = range(31)
 #: E_CTRL_A's answer when a Python contact reference is due
 NEED_REF = 6
 
@@ -185,6 +196,14 @@ def entry(w, iw):
     load per process; the branch costs nothing measurable).
     """
     e = iw[s.ENTRY]
+    if e == E_PRE_T:  # E_PRE, then E_POST_T is next (the aba loop sets no entry per call)
+        st = sim_pre(w, iw)
+        if st == GO:
+            iw[s.ENTRY] = E_POST_T
+        return st
+    if e == E_POST_T:  # E_POST, then E_PRE_T is next
+        iw[s.ENTRY] = E_PRE_T
+        return sim_post(w, iw)
     if e == E_STEP:
         return sim_step(w, iw)
     if e == E_PRE:
@@ -244,12 +263,7 @@ def entry(w, iw):
     elif e == E_FRICTION:
         joint_friction(w, iw)
     elif e == E_ADV_POST:
-        nv = iw[s.NV]
-        ddq = view(iw, s.P_DDQ, nv)
-        a = iw[s.O_ACCEL]
-        for j in range(nv):
-            w[a + j] = ddq[j]
-        integrate(w, iw, a)
+        integrate_ddq(w, iw)
     return GO
 
 
