@@ -7,7 +7,7 @@ floor and each variant in turn (interleaved), so the ratios share the machine's 
 medians over the repeats. The load average is printed before and after.
 
     python benchmarks/bench_step.py [--repeats 9] [--duration 0.3] [--today] [--hybrid]
-                                    [--python] [CONFIG ...]
+                                    [--own-kinematics] [--python] [CONFIG ...]
 
 Variants:
 
@@ -19,6 +19,9 @@ Variants:
 - ``today`` (``--today``): ``Simulator.run`` as a whole (what ``fatimp run`` runs:
   since the driver switch ``CompiledRun``'s loop with ``pin.aba`` on the plant's own
   Data, its packing included; before it, the Python loop);
+- ``own_kin`` (``--own-kinematics``): ``Simulator.run`` as ``today`` but with the plant's
+  own ``computeJointJacobians`` every step (``CompiledRun.kin_from_ctrl`` off: the loop
+  before the contact kinematics were read from the controller's ``computeAllTerms``);
 - ``hybrid`` (``--hybrid``): ``Simulator.run`` with the controller's ``step`` replaced
   (a plug-in controller): the hybrid loop, every part's method on the kernels;
 - ``python`` (``--python``): the kernels run as plain Python (numba off).
@@ -41,7 +44,7 @@ import pinocchio as pin
 
 from fatimp_nd import config
 from fatimp_nd.compiled import CompiledRun
-from fatimp_nd.kernels import jit
+from fatimp_nd.kernels import jit, slots
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ("finger_case1.toml", "panda_wipe.toml", "ur5_polish.toml", "panda_wipe_1khz.toml")
@@ -60,15 +63,16 @@ def _quiet(msg: str) -> None:
 
 
 def bench(path: Path, repeats: int, duration: float, today: bool, python: bool,
-          hybrid: bool = False) -> dict:
+          hybrid: bool = False, own_kin: bool = False) -> dict:
     """Medians [us per step] of the floor and each variant for the config at ``path``."""
-    return bench_exp(config.load(path), repeats, duration, today, python, hybrid=hybrid)
+    return bench_exp(config.load(path), repeats, duration, today, python, hybrid=hybrid,
+                     own_kin=own_kin)
 
 
 def bench_exp(exp, repeats: int, duration: float, today: bool = False, python: bool = False,
-              separate: bool = True, hybrid: bool = False) -> dict:
+              separate: bool = True, hybrid: bool = False, own_kin: bool = False) -> dict:
     """:func:`bench` for an Experiment."""
-    fns, n, failure = timers(exp, duration, today, python, separate, hybrid)
+    fns, n, failure = timers(exp, duration, today, python, separate, hybrid, own_kin)
     for f in fns.values():  # warm-up: kernels loaded, caches warm
         f()
     res = {k: [] for k in fns}
@@ -83,7 +87,7 @@ def bench_exp(exp, repeats: int, duration: float, today: bool = False, python: b
 
 
 def timers(exp, duration: float, today: bool = False, python: bool = False,
-           separate: bool = True, hybrid: bool = False):
+           separate: bool = True, hybrid: bool = False, own_kin: bool = False):
     """({name: fn() -> us per step}, steps, failure) for the floor and each variant."""
     short = _short(exp, duration)
     # the states of the run, for the floor (log every step)
@@ -118,7 +122,9 @@ def timers(exp, duration: float, today: bool = False, python: bool = False,
         def f() -> float:
             cr.reset()
             cr.run()
-            return cr.timing.loop / (cr.n_steps + 1) * 1e6
+            # the steps it ran: n_steps + 1, or fewer where the run stops early (K is the
+            # step whose checks failed)
+            return cr.timing.loop / (int(cr.iw[slots.K]) + 1) * 1e6
         return f
 
     fns = {"floor": floor, **{k: step(c) for k, c in runs.items()}}
@@ -135,6 +141,20 @@ def timers(exp, duration: float, today: bool = False, python: bool = False,
             return (time.perf_counter() - t0) / n * 1e6
 
         fns["today"] = today_fn
+    if own_kin:
+        from fatimp_nd.sim import Simulator
+
+        own = Simulator(short)
+
+        def own_fn() -> float:
+            t0 = time.perf_counter()
+            cr = own.compiled_run()  # what Simulator.run does, with the plant's own call
+            assert cr is not None
+            cr.kin_from_ctrl = False
+            cr.run()
+            return (time.perf_counter() - t0) / n * 1e6
+
+        fns["own_kin"] = own_fn
     if hybrid:
         from fatimp_nd.sim import Simulator
 
@@ -160,6 +180,9 @@ def main(argv=None) -> None:
     p.add_argument("--python", action="store_true", help="also time the kernels as Python")
     p.add_argument("--hybrid", action="store_true",
                    help="also time Simulator.run's hybrid loop (a replaced controller step)")
+    p.add_argument("--own-kinematics", action="store_true",
+                   help="also time Simulator.run with the plant's own computeJointJacobians "
+                        "every step (CompiledRun.kin_from_ctrl off)")
     a = p.parse_args(argv)
     print(f"numba compiled: {jit.JIT}; Python {platform.python_version()}, Pinocchio "
           f"{pin.__version__}, NumPy {np.__version__}, {platform.machine()}; "
@@ -167,7 +190,8 @@ def main(argv=None) -> None:
     print(f"us per simulated step, median of {a.repeats} interleaved repeats "
           f"({a.duration} s runs from t = 0); ratio = step / floor")
     for c in a.configs:
-        r = bench(Path(c), a.repeats, a.duration, a.today, a.python, a.hybrid)
+        r = bench(Path(c), a.repeats, a.duration, a.today, a.python, a.hybrid,
+                  a.own_kinematics)
         fl = r["floor"]
         mn = r["_min"]
         cols = "  ".join(f"{k} {v:7.2f} ({v / fl:5.2f}x, min {mn[k] / mn['floor']:.2f}x)"
