@@ -29,7 +29,7 @@ from .profiles import prof_eval
 GO, DONE, NONFINITE, JOINT_LIMIT, INTEGRATE = 0, 1, 2, 3, 5
 
 
-@kernel
+@kernel(inline="always")  # a shared piece, not a call per step
 def plant_frame(w, iw):
     """The task frame's LWA Jacobian J6P and placement RFP from the plant Data's views
     (P_R, P_P: the parent joint's placement; P_J: the joint Jacobians).
@@ -71,7 +71,7 @@ def env_force(w, iw, t):
         surface_normal(w, iw, k, t, False)
 
 
-@kernel
+@kernel(inline="always")  # a shared piece, not a call per step
 def surface_normal(w, iw, k, t, hunt):
     """Surface k at time t [s]: x_e(t), k_e(t) into XE, KE of its axis i, the normal force
     f_n = max(k_e d + c ddot (+ lambda d^n ddot with ``hunt``), 0) [N] into FTRUE (0 off

@@ -112,7 +112,7 @@ def sim_checks(w, iw):
     return GO
 
 
-@kernel
+@kernel(inline="always")  # a shared piece, not a call per step
 def step_end(w, iw):
     """After the velocity update: INTEGRATE for non-Euclidean joints (the driver
     integrates q), else the state checks.
@@ -136,7 +136,7 @@ def sim_step(w, iw):
     return step_end(w, iw)
 
 
-@kernel
+@kernel(inline="always")  # a shared piece, not a call per step
 def integrate_ddq(w, iw):
     """ACCEL = the plant Data's ddq (after ``pin.aba``); v += dt a, q += dt v."""
     nv = iw[s.NV]
