@@ -14,9 +14,9 @@ Set ``FATIMP_PATH_CACHE=0`` to compute every path (else the cache may answer).
 
 from __future__ import annotations
 
+import argparse
 import hashlib
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +25,11 @@ from fatimp_nd import check, config
 from fatimp_nd.build import build
 
 
-def main() -> None:
-    root = Path(sys.argv[1] if len(sys.argv) > 1 else Path(__file__).resolve().parents[1])
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("root", nargs="?", default=str(Path(__file__).resolve().parents[1]),
+                   help="the tree whose configs/ are checked (default: this one)")
+    root = Path(p.parse_args(argv).root)
     out: dict[str, object] = {}
     for c in sorted((root / "configs").rglob("*.toml")):
         key = str(c.relative_to(root))
