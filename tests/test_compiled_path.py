@@ -17,7 +17,7 @@ from fatimp_nd.config import from_dict
 from fatimp_nd.kernels import jit
 from fatimp_nd.sim import Simulator
 
-from conftest import CONFIGS
+from conftest import CONFIGS, slow_except
 
 needs_numba = pytest.mark.skipif(not jit.JIT, reason="numba not installed or disabled")
 
@@ -73,7 +73,10 @@ HYBRID_RUNS = [("finger_case1_realistic.toml", 0.15, None, {"plant": {
 
 
 @needs_numba
-@pytest.mark.parametrize("name,dur,kind,sec", RUNS)
+# quick: the finger, two baselines, the sensor, multirate and robust-mode runs; the arms,
+# the xddot_r / feed-forward / armature variants (each also in
+# test_kernels_equal_todays_simulator below) in the full suite
+@pytest.mark.parametrize("name,dur,kind,sec", slow_except(RUNS, keep={0, 3, 4, 5, 6, 7}))
 def test_compiled_equals_plain_python_bit_for_bit(name, dur, kind, sec):
     exp = _short(name, dur, kind, **sec)
     a = CompiledRun(exp, **_quiet()).run()
@@ -256,6 +259,9 @@ def test_simulator_runs_the_driver_and_its_hybrid_loop_gives_the_same_run(name, 
         np.testing.assert_array_equal(a[k], c[k], err_msg=k)
 
 
+# slow: 28 config loads, 14 of them robust (0.2 s each for the auto bounds); the quick run
+# starts most configs on Simulator.run (test_sim) and checks the driver above
+@pytest.mark.slow
 def test_every_shipped_config_but_mujoco_runs_on_the_driver():
     from pathlib import Path
 

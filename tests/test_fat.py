@@ -9,6 +9,8 @@ from hypothesis import strategies as st
 
 from fatimp_nd.controllers.fat import RATE_NAMES, FatBank, FourierBasis
 
+from conftest import slow_except
+
 
 @given(st.floats(0.0, 5.0), st.sampled_from([1, 3, 11, 21]), st.floats(0.3, 3.0))
 @settings(max_examples=60, deadline=None)
@@ -135,7 +137,7 @@ def _assert_close(actual, expected, rel, abs_):
         f"{actual!r} != {expected!r} within rel {rel:g}, abs {abs_:g}"
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", slow_except([0, 1, 2], keep={0}))  # same path, other draws
 def test_lyapunov_function_never_increases(seed):
     """1-D closed loop with the target impedance met exactly (eq. 16 with true W).
 

@@ -249,7 +249,7 @@ def test_run_dir_has_a_manifest_and_no_leftovers(tmp_path):
 
 def test_interrupted_rerun_keeps_the_previous_run(tmp_path, monkeypatch):
     out = tmp_path / "r"
-    _run(tmp_path, out)
+    _run(tmp_path, out, plots=False)  # the previous run: what it holds does not matter
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     import fatimp_nd.plots as plots
 

@@ -28,7 +28,7 @@ from fatimp_nd.kernels import jit
 from fatimp_nd.kernels import slots as s
 from fatimp_nd.kernels.control import KIND_IDS
 
-from conftest import CONFIGS
+from conftest import CONFIGS, slow_except
 
 K = jit.python_kernels()
 RNG = np.random.default_rng(7)
@@ -580,7 +580,8 @@ BASELINE_CASES = [
 ]
 
 
-@pytest.mark.parametrize("kind,opts", BASELINE_CASES)
+# quick: each kind with its default options; the option variants in the full suite
+@pytest.mark.parametrize("kind,opts", slow_except(BASELINE_CASES, keep={0, 2, 4, 5, 6, 8, 10}))
 def test_baseline_reference_on_its_own_equals_the_run_workspace_bit_for_bit(kind, opts):
     exp = _exp("scenarios/static_stiff.toml", kind)
     if opts:
@@ -604,10 +605,10 @@ def test_baseline_reference_on_its_own_equals_the_run_workspace_bit_for_bit(kind
     assert n == 700
 
 
-@pytest.mark.parametrize("fat", [
+@pytest.mark.parametrize("fat", slow_except([  # quick: the default; the options in the full suite
     {}, {"time_origin": "start", "terms": 21, "period": 0.7},
     {"leakage": 2.0, "max_weight_norm": 0.05, "freeze_out_of_contact": True},
-    {"enabled": False}])
+    {"enabled": False}], keep={0}))
 def test_fat_reference_on_its_own_equals_the_run_workspace(fat):
     exp = _exp("finger_case1.toml")
     raw = dict(exp.raw)
@@ -645,7 +646,8 @@ def _with(exp, changes):
     return config.from_dict(raw, source=exp.source)
 
 
-@pytest.mark.parametrize("name,changes", CONTROLLER_CASES)
+# quick: the default and the robust mode; the detection and xddot_r variants in the full suite
+@pytest.mark.parametrize("name,changes", slow_except(CONTROLLER_CASES, keep={0, 1, 4, 5}))
 def test_controller_step_on_its_own_equals_the_run_workspace(name, changes):
     exp = _with(_exp(name), changes)
     cr = _packed(exp)

@@ -29,6 +29,8 @@ from fatimp_nd.plant_mujoco import MISSING, MujocoPlant  # noqa: E402
 from fatimp_nd.results import compute_metrics  # noqa: E402
 from fatimp_nd.sim import Simulator  # noqa: E402
 
+from conftest import slow_except  # noqa: E402
+
 REPO = Path(__file__).parents[1]
 CONFIGS = REPO / "configs"
 
@@ -223,7 +225,9 @@ def test_friction_opposes_the_slip_and_saturates_at_mu_fn():
 
 
 # ------------------------------------------------------------------ runs
-@pytest.mark.parametrize("kind", sorted(KINDS))
+# quick: FAT and plain impedance on the MuJoCo plant; every other kind in the full suite
+@pytest.mark.parametrize("kind", slow_except(sorted(KINDS), keep={
+    sorted(KINDS).index("fat"), sorted(KINDS).index("impedance")}))
 def test_every_kind_runs_on_the_mujoco_plant(kind):
     """0.15 s of case 1 (the approach, the impact, the first 70 ms in contact) on both
     plants: the same outcome to within 2 % of the force error and 1e-4 rad.
@@ -317,7 +321,7 @@ def test_the_cli_runs_a_mujoco_config_and_replay_loads_it(tmp_path):
 
     cfg = tmp_path / "c.toml"
     cfg.write_text(tomli_w.dumps(raw))
-    assert main(["run", str(cfg), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    assert main(["run", str(cfg), "--out", str(tmp_path / "run"), "--quiet", "--no-plots"]) == 0
     data = load_run(tmp_path / "run")
     assert data.exp.plant.engine == "mujoco"
     assert math.isfinite(float(data.traj["q"][-1, 0]))

@@ -31,6 +31,8 @@ from fatimp_nd.profiles import (
     profile_from_config,
 )
 
+from conftest import examples
+
 EPS = 2.220446049250313e-16
 T_MIN, T_MAX = -10.0, 10.0
 
@@ -222,7 +224,7 @@ def assert_derivatives(case: Case, t: float, rtol1: float = 1e-5, rtol2: float =
     [constants(), linears(), ramps(), sines(), steps(), triangles(), smoothsteps()],
     ids=["constant", "linear", "ramp", "sine", "step", "triangle", "smoothstep"],
 )
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(data=st.data())
 def test_leaf_derivatives_match_finite_differences(
     strategy: st.SearchStrategy[Case], data: st.DataObject
@@ -233,14 +235,14 @@ def test_leaf_derivatives_match_finite_differences(
             assert_derivatives(case, t)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(case=st.one_of(sums(LEAVES), piecewises(LEAVES)), t=TIMES)
 def test_sum_and_piecewise_derivatives_match_finite_differences(case: Case, t: float) -> None:
     assume(not case.near_kink(t, 3 * case.h))
     assert_derivatives(case, t)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(case=products(st.one_of(LEAVES, sums(LEAVES))), t=TIMES)
 def test_product_derivatives_match_finite_differences(case: Case, t: float) -> None:
     assume(not case.near_kink(t, 3 * case.h))
@@ -312,14 +314,14 @@ def test_ramped_sines_trace_a_circle_from_rest() -> None:
     assert "ramp" not in Sine(1.0, 1.0).to_config()
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(case=ANY, t=TIMES)
 def test_nested_derivatives_match_finite_differences(case: Case, t: float) -> None:
     assume(not case.near_kink(t, 3 * case.h))
     assert_derivatives(case, t)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(case=ANY, t=TIMES)
 def test_eval_equals_value_d1_d2(case: Case, t: float) -> None:
     p = case.profile
@@ -491,7 +493,7 @@ def toml_inline(x: Any) -> str:
     raise TypeError(f"not TOML-serialisable here: {type(x).__name__}")
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(case=ANY)
 def test_to_config_round_trip(case: Case) -> None:
     p = case.profile

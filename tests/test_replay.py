@@ -282,8 +282,10 @@ def test_live_server_listens_on_localhost_only(finger_run):
             ws = await websocket_connect(f"ws://127.0.0.1:{web_port}/")
             got = []
             while True:
+                # up to 10 s for each message until set_animation, then 0.5 s of silence
+                wait = 0.5 if "set_animation" in got else 10.0
                 try:
-                    m = await asyncio.wait_for(ws.read_message(), 2.0)
+                    m = await asyncio.wait_for(ws.read_message(), wait)
                 except TimeoutError:
                     break
                 if m is None:
@@ -406,5 +408,6 @@ def test_run_replay_chains(tmp_path, monkeypatch, capsys):
                   text, count=1, flags=re.M)
     cfg = tmp_path / "c.toml"
     cfg.write_text(text)
-    assert main(["run", str(cfg), "--out", str(tmp_path / "r"), "--quiet", "--replay"]) == 0
+    assert main(["run", str(cfg), "--out", str(tmp_path / "r"), "--quiet", "--no-plots",
+                 "--replay"]) == 0
     assert seen == [tmp_path / "r"]

@@ -16,7 +16,7 @@ from fatimp_nd.exceptions import ConfigError
 from fatimp_nd.results import compute_metrics
 from fatimp_nd.sim import Simulator, simulate
 
-from conftest import CONFIGS, load_raw
+from conftest import CONFIGS, load_raw, slow_except
 
 
 def _robust(raw, **kw):
@@ -87,7 +87,7 @@ def test_auto_bounds_lower_value_is_the_sampled_minimum(case1_raw):
     assert 2.0e-3 < kL < 3.0e-3 < kM
 
 
-@pytest.mark.parametrize("loop_gain", [0.5, 1.0, 1.5])
+@pytest.mark.parametrize("loop_gain", slow_except([0.5, 1.0, 1.5], keep={1}))  # quick: one
 def test_sampled_layer_slope_and_saturation_in_the_law(case1_raw, loop_gain):
     """The inner law itself (control.py), robust with delta_z = "sampled": for |Z| << delta
     its task force is -(loop_gain lambda_low / T) Z whatever K_s, lambda_low the sampled
@@ -273,7 +273,8 @@ def test_run_prints_each_finding_as_one_warning_line(case1_raw, tmp_path):
     r["simulation"].update(control_dt=1e-3, duration=0.02)
     r["metrics"] = {"window_start": 0.01}
     lines = []
-    run_experiment(load_raw(r), tmp_path / "run", echo=lines.append)
+    # the findings are printed before the run; the figures are not what this checks
+    run_experiment(load_raw(r), tmp_path / "run", echo=lines.append, plots=False)
     warn = [x for x in lines if x.startswith("fatimp: warning: ")]
     assert any(x.startswith("fatimp: warning: controller.K: inner loop:") for x in warn)
     assert all("\n" not in x for x in warn)

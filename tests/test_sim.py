@@ -11,7 +11,7 @@ from fatimp_nd.build import make_controller
 from fatimp_nd.control import TaskController
 from fatimp_nd.sim import Simulator, simulate
 
-from conftest import CONFIGS, load_raw
+from conftest import CONFIGS, load_raw, slow_except
 
 
 def short(raw, duration):
@@ -165,7 +165,23 @@ def test_the_config_list_is_not_empty():
     assert len(ALL_CONFIGS) > 50
 
 
-@pytest.mark.parametrize("p", ALL_CONFIGS, ids=lambda p: str(p.relative_to(CONFIGS)))
+def _quick_configs(paths):
+    """Every config but the robust-mode ones (0.2 s each: the load samples M, C, G for the
+    auto bounds) of which the first at the top and the first in each directory stay."""
+    keep, seen = set(), set()
+    for i, p in enumerate(paths):
+        robust = "robust" in p.stem.split("__")[0]
+        if not robust or p.parent not in seen:
+            keep.add(i)
+        if robust:
+            seen.add(p.parent)
+    return keep
+
+
+# the full suite loads and starts every config; the quick run all but the further
+# robust-mode ones
+@pytest.mark.parametrize("p", slow_except(ALL_CONFIGS, keep=_quick_configs(ALL_CONFIGS)),
+                         ids=lambda p: str(p.relative_to(CONFIGS)))
 def test_every_config_loads_and_starts(p):
     """Every configs/**/*.toml loads and simulates its first 20 ms."""
     from fatimp_nd import config

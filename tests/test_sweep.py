@@ -128,7 +128,7 @@ def test_sweep_table_is_checked_at_load_and_ignored_by_run(tmp_path, capsys):
     spec = sweepspec.from_table(raw["sweep"])
     assert len(sweepspec.points(spec)) == 6
     p.write_text(tomli_w.dumps(raw))
-    assert main(["run", str(p), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    assert main(["run", str(p), "--out", str(tmp_path / "run"), "--quiet", "--no-plots"]) == 0
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["x"]
     for bad, where in (({"mode": "grid", "sets": {}}, "sweep.sets"),
                        ({"mode": "spiral"}, "sweep.mode"),
