@@ -52,6 +52,9 @@ def _judge(worker, cases, base):
     return problems
 
 
+# slow: ~50 CLI cases (3 s), runs with figures; the quick run checks each crafted URDF's
+# refusal in-process (test_hardening.py::test_urdf_checks) and the run directories below
+@pytest.mark.slow
 def test_crafted_urdfs(worker, base):
     cases = fuzzlib.urdf_cases(base / "big", big=True)
     # a run on every URDF costs a config load each; inspect covers the parser for all,
