@@ -217,6 +217,7 @@ def test_exported_html_in_chromium(finger_run, tmp_path):
         out.write_bytes(png)
 
 
+@pytest.mark.slow  # a headless Chromium (2 s); the full suite (CI) runs it
 def test_blank_page_fails_the_checks(tmp_path):
     """The thresholds separate a page without a scene from the replay."""
     page = tmp_path / "blank.html"

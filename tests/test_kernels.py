@@ -471,6 +471,9 @@ def test_profile_program_of_every_type_equals_its_closed_form():
                 assert abs(got[i] - ref[i]) <= tol * scale[i], (p, t, i, got, ref)
 
 
+# slow: 40 000 evaluations on the Python copy; the quick run has whole runs compiled ==
+# Python kernels bit for bit, profiles included (test_compiled_path.py)
+@pytest.mark.slow
 def test_profile_python_and_compiled_kernels_agree_bit_for_bit():
     """The same prof_eval source run as Python (the kernel copy, on list workspaces) and
     as Profile.eval runs it (compiled when numba is present); eval_many row by row too."""
