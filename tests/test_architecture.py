@@ -5,6 +5,7 @@ lazy import cannot hide a circle.
 """
 
 import ast
+import functools
 import importlib
 import sys
 from pathlib import Path
@@ -42,7 +43,8 @@ def _module(path: Path) -> str:
     return ".".join(["fatimp_nd", *parts])
 
 
-def _imports(path: Path) -> set[str]:
+@functools.cache  # the tests below read each file's imports; parse once
+def _imports(path: Path) -> frozenset[str]:
     """Every fatimp_nd module ``path`` imports (absolute names)."""
     tree = ast.parse(path.read_text())
     me = _module(path)
@@ -67,10 +69,10 @@ def _imports(path: Path) -> set[str]:
         elif isinstance(node, ast.Import):
             out.update(a.name for a in node.names if a.name.startswith("fatimp_nd"))
     out.discard(me)
-    return out
+    return frozenset(out)
 
 
-def _graph() -> dict[str, set[str]]:
+def _graph() -> dict[str, frozenset[str]]:
     return {_module(p): _imports(p) for p in PKG.rglob("*.py")}
 
 

@@ -73,10 +73,11 @@ HYBRID_RUNS = [("finger_case1_realistic.toml", 0.15, None, {"plant": {
 
 
 @needs_numba
-# quick: the finger, two baselines, the sensor, multirate and robust-mode runs; the arms,
-# the xddot_r / feed-forward / armature variants (each also in
-# test_kernels_equal_todays_simulator below) in the full suite
-@pytest.mark.parametrize("name,dur,kind,sec", slow_except(RUNS, keep={0, 3, 4, 5, 6, 7}))
+# quick: the finger, two baselines, the sensor and multirate runs; the arms, the robust
+# mode and the xddot_r / feed-forward / armature variants in the full suite (each also in
+# test_kernels_equal_todays_simulator below; the robust step on the Python kernels in
+# test_kernels.py::test_controller_step_on_its_own_equals_the_run_workspace)
+@pytest.mark.parametrize("name,dur,kind,sec", slow_except(RUNS, keep={0, 3, 4, 5, 6}))
 def test_compiled_equals_plain_python_bit_for_bit(name, dur, kind, sec):
     exp = _short(name, dur, kind, **sec)
     a = CompiledRun(exp, **_quiet()).run()
@@ -86,7 +87,8 @@ def test_compiled_equals_plain_python_bit_for_bit(name, dur, kind, sec):
 
 
 @needs_numba
-@pytest.mark.parametrize("name,dur,kind,sec", [RUNS[0], RUNS[3], RUNS[5], HYBRID_RUNS[0]])
+@pytest.mark.parametrize("name,dur,kind,sec", slow_except(  # quick: the finger, the plant's
+    [RUNS[0], RUNS[3], RUNS[5], HYBRID_RUNS[0]], keep={0, 3}))  # friction and actuator
 def test_simulators_loop_compiled_equals_plain_python_bit_for_bit(name, dur, kind, sec):
     """forward="aba" (Simulator.run's): the compiled loop (_aba_steps) and the kernels as
     Python on lists (_general_steps) give the same run."""
@@ -97,7 +99,8 @@ def test_simulators_loop_compiled_equals_plain_python_bit_for_bit(name, dur, kin
     assert a.meta == b.meta
 
 
-@pytest.mark.parametrize("name,dur,kind,sec", RUNS)
+# quick: all but the first robust-mode run (the second is robust too, xddot_r = "model")
+@pytest.mark.parametrize("name,dur,kind,sec", slow_except(RUNS, keep=set(range(len(RUNS))) - {7}))
 def test_kernels_equal_todays_simulator(name, dur, kind, sec):
     exp = _short(name, dur, kind, **sec)
     ref = Simulator(exp).run()

@@ -52,8 +52,8 @@ def _judge(worker, cases, base):
     return problems
 
 
-# slow: ~50 CLI cases (3 s), runs with figures; the quick run checks each crafted URDF's
-# refusal in-process (test_hardening.py::test_urdf_checks) and the run directories below
+# slow: ~50 CLI cases (3 s), runs with figures; the quick run checks twelve of the crafted
+# URDFs' refusals in-process (test_hardening.py::test_urdf_checks)
 @pytest.mark.slow
 def test_crafted_urdfs(worker, base):
     cases = fuzzlib.urdf_cases(base / "big", big=True)
@@ -66,6 +66,9 @@ def test_crafted_urdfs(worker, base):
     assert _judge(worker, cases, base) == []
 
 
+# slow: 33 CLI cases in the worker (2 s, its start included); the quick run loads eight of
+# the corpus' damaged run directories in-process (test_hardening.py)
+@pytest.mark.slow
 def test_crafted_run_dirs(worker, base):
     cases = fuzzlib.rundir_cases()
     assert len(cases) >= 30
