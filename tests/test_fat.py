@@ -201,7 +201,9 @@ def test_basis_rotation_path_matches_exact():
         b.update(t)
         ref._exact(t)
         rotated += b._nrot > 0
-        np.testing.assert_allclose(b.ZZd, ref.ZZd, atol=1e-11)
+        # assert_allclose's own test (rtol 1e-7), its per-call cost only if that fails
+        if not np.all(np.abs(b.ZZd - ref.ZZd) <= 1e-11 + 1e-7 * np.abs(ref.ZZd)):
+            np.testing.assert_allclose(b.ZZd, ref.ZZd, atol=1e-11)
     assert rotated > 4900
     b.update(0.123456)  # a jump: exact again
     ref._exact(0.123456)

@@ -57,7 +57,15 @@ def _random_state(model, rng=RNG):
 def _close(a, b, rel=1e-12):
     a, b = np.asarray(a, float), np.asarray(b, float)
     scale = max(1.0, float(np.max(np.abs(b))) if b.size else 1.0)
-    np.testing.assert_allclose(a, b, rtol=0, atol=rel * scale)
+    # numpy.testing's per-call cost only when the plain check fails (NaN, shapes): it decides
+    if a.shape != b.shape or not np.all(np.abs(a - b) <= rel * scale):
+        np.testing.assert_allclose(a, b, rtol=0, atol=rel * scale)
+
+
+def _equal(a, b):
+    """numpy.testing.assert_array_equal, its per-call cost only when the arrays differ."""
+    if not np.array_equal(a, b):
+        np.testing.assert_array_equal(a, b)
 
 
 ROBOTS = ["finger_case1.toml", "panda_wipe.toml", "ur5_polish.toml"]
@@ -597,9 +605,9 @@ def test_baseline_reference_on_its_own_equals_the_run_workspace_bit_for_bit(kind
     exact = True
     for vr, ar, gv, ga, diag, refs in _drive_reference(cr):
         if exact:
-            np.testing.assert_array_equal(gv, vr)
-            np.testing.assert_array_equal(ga, ar)
-            np.testing.assert_array_equal(refs, diag)
+            _equal(gv, vr)
+            _equal(ga, ar)
+            _equal(refs, diag)
         else:
             _close(gv, vr, 1e-13)
             _close(ga, ar, 1e-13)
@@ -677,7 +685,7 @@ def test_controller_step_on_its_own_equals_the_run_workspace(name, changes):
         _close(lay.view("XDOTR"), ref.xdot_r, 1e-9)
         _close(lay.view("Z"), ref.Z, 1e-9)
         _close(lay.view("TAUCMD"), tau, 1e-9)
-        np.testing.assert_array_equal(cr.lay.ints("PHASE"), ref.phase)
+        _equal(cr.lay.ints("PHASE"), ref.phase)
     assert iw[s.DAMPED] == ref.damped_steps
 
 
@@ -703,8 +711,8 @@ def test_sensor_with_bias_noise_and_filter_closed_form():
         y = sample if y is None else y + (sample - y) * alpha
         lay.view("FTRUE")[:] = f
         K.sensor.sensor_measure(w, iw)
-        np.testing.assert_array_equal(lay.view("FMEAS"), y)
-        np.testing.assert_array_equal(own.measure(f), y)
+        _equal(lay.view("FMEAS"), y)
+        _equal(own.measure(f), y)
 
 
 def test_noise_drawn_in_chunks_is_the_per_step_stream():
