@@ -9,11 +9,11 @@ from hypothesis import strategies as st
 
 from fatimp_nd.controllers.fat import RATE_NAMES, FatBank, FourierBasis
 
-from conftest import slow_except
+from conftest import examples, slow_except
 
 
 @given(st.floats(0.0, 5.0), st.sampled_from([1, 3, 11, 21]), st.floats(0.3, 3.0))
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 def test_basis_derivative_matches_finite_difference(t, n, period):
     b = FourierBasis(n, period)
     h = 1e-6

@@ -470,9 +470,8 @@ def test_profile_program_of_every_type_equals_its_closed_form():
     assert set(ex) == set(profiles.PROFILE_TYPES), "a profile type has no example here"
     for p in (p for ps in ex.values() for p in ps):
         kinks = np.array(_kinks(p) or [np.inf])
-        for t in TS.tolist():
-            if np.min(np.abs(kinks - t)) < 1e-9:
-                continue
+        near = np.min(np.abs(kinks[:, None] - TS[None, :]), axis=0) < 1e-9  # (len(TS),)
+        for t in TS[~near].tolist():
             got, ref = p.eval(t), _closed(p, t)
             scale = [max(1.0, abs(x)) for x in ref]
             for i, tol in enumerate((1e-12, 1e-11, 1e-9)):
