@@ -22,7 +22,7 @@ def case1_short():
 
 
 def _inside(fig, artist) -> bool:
-    fig.canvas.draw() if hasattr(fig.canvas, "draw") else None
+    """artist's box within the figure's, 0.5 px of slack (fig drawn on an Agg canvas)."""
     r = fig.canvas.get_renderer()
     box = artist.get_window_extent(r)
     W, H = fig.bbox.width, fig.bbox.height
