@@ -9,9 +9,11 @@ from hypothesis import strategies as st
 
 from fatimp_nd.controllers.fat import RATE_NAMES, FatBank, FourierBasis
 
+from conftest import examples, slow_except
+
 
 @given(st.floats(0.0, 5.0), st.sampled_from([1, 3, 11, 21]), st.floats(0.3, 3.0))
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 def test_basis_derivative_matches_finite_difference(t, n, period):
     b = FourierBasis(n, period)
     h = 1e-6
@@ -135,7 +137,7 @@ def _assert_close(actual, expected, rel, abs_):
         f"{actual!r} != {expected!r} within rel {rel:g}, abs {abs_:g}"
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", slow_except([0, 1, 2], keep={0}))  # same path, other draws
 def test_lyapunov_function_never_increases(seed):
     """1-D closed loop with the target impedance met exactly (eq. 16 with true W).
 
@@ -199,7 +201,9 @@ def test_basis_rotation_path_matches_exact():
         b.update(t)
         ref._exact(t)
         rotated += b._nrot > 0
-        np.testing.assert_allclose(b.ZZd, ref.ZZd, atol=1e-11)
+        # assert_allclose's own test (rtol 1e-7), its per-call cost only if that fails
+        if not np.all(np.abs(b.ZZd - ref.ZZd) <= 1e-11 + 1e-7 * np.abs(ref.ZZd)):
+            np.testing.assert_allclose(b.ZZd, ref.ZZd, atol=1e-11)
     assert rotated > 4900
     b.update(0.123456)  # a jump: exact again
     ref._exact(0.123456)

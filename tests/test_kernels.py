@@ -28,7 +28,7 @@ from fatimp_nd.kernels import jit
 from fatimp_nd.kernels import slots as s
 from fatimp_nd.kernels.control import KIND_IDS
 
-from conftest import CONFIGS
+from conftest import CONFIGS, slow_except
 
 K = jit.python_kernels()
 RNG = np.random.default_rng(7)
@@ -57,7 +57,15 @@ def _random_state(model, rng=RNG):
 def _close(a, b, rel=1e-12):
     a, b = np.asarray(a, float), np.asarray(b, float)
     scale = max(1.0, float(np.max(np.abs(b))) if b.size else 1.0)
-    np.testing.assert_allclose(a, b, rtol=0, atol=rel * scale)
+    # numpy.testing's per-call cost only when the plain check fails (NaN, shapes): it decides
+    if a.shape != b.shape or not np.all(np.abs(a - b) <= rel * scale):
+        np.testing.assert_allclose(a, b, rtol=0, atol=rel * scale)
+
+
+def _equal(a, b):
+    """numpy.testing.assert_array_equal, its per-call cost only when the arrays differ."""
+    if not np.array_equal(a, b):
+        np.testing.assert_array_equal(a, b)
 
 
 ROBOTS = ["finger_case1.toml", "panda_wipe.toml", "ur5_polish.toml"]
@@ -462,15 +470,17 @@ def test_profile_program_of_every_type_equals_its_closed_form():
     assert set(ex) == set(profiles.PROFILE_TYPES), "a profile type has no example here"
     for p in (p for ps in ex.values() for p in ps):
         kinks = np.array(_kinks(p) or [np.inf])
-        for t in TS.tolist():
-            if np.min(np.abs(kinks - t)) < 1e-9:
-                continue
+        near = np.min(np.abs(kinks[:, None] - TS[None, :]), axis=0) < 1e-9  # (len(TS),)
+        for t in TS[~near].tolist():
             got, ref = p.eval(t), _closed(p, t)
             scale = [max(1.0, abs(x)) for x in ref]
             for i, tol in enumerate((1e-12, 1e-11, 1e-9)):
                 assert abs(got[i] - ref[i]) <= tol * scale[i], (p, t, i, got, ref)
 
 
+# slow: 40 000 evaluations on the Python copy; the quick run has whole runs compiled ==
+# Python kernels bit for bit, profiles included (test_compiled_path.py)
+@pytest.mark.slow
 def test_profile_python_and_compiled_kernels_agree_bit_for_bit():
     """The same prof_eval source run as Python (the kernel copy, on list workspaces) and
     as Profile.eval runs it (compiled when numba is present); eval_many row by row too."""
@@ -580,7 +590,8 @@ BASELINE_CASES = [
 ]
 
 
-@pytest.mark.parametrize("kind,opts", BASELINE_CASES)
+# quick: each kind with its default options; the option variants in the full suite
+@pytest.mark.parametrize("kind,opts", slow_except(BASELINE_CASES, keep={0, 2, 4, 5, 6, 8, 10}))
 def test_baseline_reference_on_its_own_equals_the_run_workspace_bit_for_bit(kind, opts):
     exp = _exp("scenarios/static_stiff.toml", kind)
     if opts:
@@ -593,9 +604,9 @@ def test_baseline_reference_on_its_own_equals_the_run_workspace_bit_for_bit(kind
     exact = True
     for vr, ar, gv, ga, diag, refs in _drive_reference(cr):
         if exact:
-            np.testing.assert_array_equal(gv, vr)
-            np.testing.assert_array_equal(ga, ar)
-            np.testing.assert_array_equal(refs, diag)
+            _equal(gv, vr)
+            _equal(ga, ar)
+            _equal(refs, diag)
         else:
             _close(gv, vr, 1e-13)
             _close(ga, ar, 1e-13)
@@ -604,10 +615,10 @@ def test_baseline_reference_on_its_own_equals_the_run_workspace_bit_for_bit(kind
     assert n == 700
 
 
-@pytest.mark.parametrize("fat", [
+@pytest.mark.parametrize("fat", slow_except([  # quick: the default; the options in the full suite
     {}, {"time_origin": "start", "terms": 21, "period": 0.7},
     {"leakage": 2.0, "max_weight_norm": 0.05, "freeze_out_of_contact": True},
-    {"enabled": False}])
+    {"enabled": False}], keep={0}))
 def test_fat_reference_on_its_own_equals_the_run_workspace(fat):
     exp = _exp("finger_case1.toml")
     raw = dict(exp.raw)
@@ -645,7 +656,8 @@ def _with(exp, changes):
     return config.from_dict(raw, source=exp.source)
 
 
-@pytest.mark.parametrize("name,changes", CONTROLLER_CASES)
+# quick: the default and the robust mode; the detection and xddot_r variants in the full suite
+@pytest.mark.parametrize("name,changes", slow_except(CONTROLLER_CASES, keep={0, 1, 4, 5}))
 def test_controller_step_on_its_own_equals_the_run_workspace(name, changes):
     exp = _with(_exp(name), changes)
     cr = _packed(exp)
@@ -672,7 +684,7 @@ def test_controller_step_on_its_own_equals_the_run_workspace(name, changes):
         _close(lay.view("XDOTR"), ref.xdot_r, 1e-9)
         _close(lay.view("Z"), ref.Z, 1e-9)
         _close(lay.view("TAUCMD"), tau, 1e-9)
-        np.testing.assert_array_equal(cr.lay.ints("PHASE"), ref.phase)
+        _equal(cr.lay.ints("PHASE"), ref.phase)
     assert iw[s.DAMPED] == ref.damped_steps
 
 
@@ -698,8 +710,8 @@ def test_sensor_with_bias_noise_and_filter_closed_form():
         y = sample if y is None else y + (sample - y) * alpha
         lay.view("FTRUE")[:] = f
         K.sensor.sensor_measure(w, iw)
-        np.testing.assert_array_equal(lay.view("FMEAS"), y)
-        np.testing.assert_array_equal(own.measure(f), y)
+        _equal(lay.view("FMEAS"), y)
+        _equal(own.measure(f), y)
 
 
 def test_noise_drawn_in_chunks_is_the_per_step_stream():
