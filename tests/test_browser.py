@@ -159,6 +159,16 @@ def not_blank(img: np.ndarray) -> float:
     return float(np.var(grey - np.median(grey, axis=1, keepdims=True)))
 
 
+#: The animator's clock against the page's own wall clock over 0.8 s, both read inside the
+#: page (a round trip of the DevTools protocol under load is not in the interval): returns
+#: [animator seconds advanced, wall seconds elapsed]. What is left is the animator's frame
+#: quantisation (it advances once per animation frame).
+PLAYBACK_JS = """new Promise(done => {
+    const a = viewer.animator.time, wa = performance.now();
+    setTimeout(() => done([viewer.animator.time - a, (performance.now() - wa) / 1000]), 800);
+})"""
+
+
 def skin_fraction(img: np.ndarray) -> float:
     """Fraction of pixels in the finger's colours (URDF skin_light / skin_dark, shaded)."""
     flat = img.reshape(-1, 3)
@@ -177,11 +187,9 @@ def test_exported_html_in_chromium(finger_run, tmp_path):
     async def script(call, evaluate):
         await wait_for(evaluate, "document.body.getAttribute('data-fatimp-ready') === '1'")
         n_actions = await evaluate("viewer.animator.actions.length")
-        w_a, t_a = time.monotonic(), await evaluate("viewer.animator.time")
-        await asyncio.sleep(0.4)
-        w_b, t_b = time.monotonic(), await evaluate("viewer.animator.time")
+        dt_anim, dt_wall = await evaluate(PLAYBACK_JS)
         duration = await evaluate("viewer.animator.duration")
-        rate = ((t_b - t_a) % duration) / (w_b - w_a)  # simulated s per wall s (speed 1)
+        rate = (dt_anim % duration) / dt_wall  # simulated s per wall s (speed 1)
         # pause at t = 0.5 s (the finger in contact, the arrow and the trace showing)
         await evaluate("viewer.animator.pause(); viewer.animator.seek(0.5); "
                        "viewer.animator.display_progress(0.5); true")
@@ -248,9 +256,7 @@ def test_live_replay_in_chromium(finger_run):
     async def script(call, evaluate):
         await wait_for(evaluate, "typeof viewer !== 'undefined' && "
                                  "viewer.animator.actions.length > 0")
-        w_a, t_a = time.monotonic(), await evaluate("viewer.animator.time")
-        await asyncio.sleep(0.4)
-        w_b, t_b = time.monotonic(), await evaluate("viewer.animator.time")
+        dt_anim, dt_wall = await evaluate(PLAYBACK_JS)
         duration = await evaluate("viewer.animator.duration")
         n = await evaluate("viewer.animator.actions.length")
         # the legend and the clock of the HTML export, on the live page too
@@ -260,7 +266,7 @@ def test_live_replay_in_chromium(finger_run):
             clocks.append(await evaluate("document.getElementById('clock').textContent"))
             await asyncio.sleep(0.3)
         img, _ = await screenshot(call)
-        return ((t_b - t_a) % duration) / (w_b - w_a), duration, n, img, legend, clocks
+        return (dt_anim % duration) / dt_wall, duration, n, img, legend, clocks
 
     try:
         rate, duration, n, img, legend, clocks = asyncio.run(chrome.session(srv.web_url,
