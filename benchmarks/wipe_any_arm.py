@@ -1,12 +1,17 @@
 """The rows of docs/robots.md, "One wipe, every arm": configs/wipe_any_arm.toml with only
 ``[robot]`` and ``task.frame`` changed, run like ``fatimp run`` and scored over t >= 0.5 s.
 
-    python benchmarks/wipe_any_arm.py [ARM ...] [--set KEY=JSON ...]
+    python benchmarks/wipe_any_arm.py [ARM ...] [--set KEY=JSON ...] [--condition NAME ...]
 
 Prints one JSON line per arm (default: every arm below): max |f - f_d| on z [N], contact
 losses, torque saturations, joint-speed violations and the peak speed / URDF limit, path
 and orientation RMS [mm, mrad]. ``--set controller.K=[...]`` or
 ``--set simulation.control_dt=1e-3`` changes a key (dotted path, JSON value) on every arm.
+``--condition NAME`` (repeatable: every arm runs under each, in turn) applies one issue-9
+item-6 condition exactly as ``benchmarks/robustness.py`` defines it (its ``CONDITIONS``:
+model_-20, model_+20, noise_0.2N, delay_2ms, filter_500Hz, rate_1kHz; ``nominal`` = none)
+after the ``--set`` keys, and adds ``"condition"`` to each line; without it the output is
+unchanged.
 """
 
 from __future__ import annotations
@@ -49,8 +54,17 @@ ARMS = {
 }
 
 
-def raw_config(arm: str, changes: dict | None = None) -> dict:
-    """configs/wipe_any_arm.toml as a dict, with the arm's [robot] and task.frame."""
+def conditions() -> dict:
+    """benchmarks/robustness.py's item-6 conditions (name -> raw dict -> raw dict)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import robustness
+
+    return {"nominal": lambda raw: raw, **robustness.CONDITIONS}
+
+
+def raw_config(arm: str, changes: dict | None = None, condition: str | None = None) -> dict:
+    """configs/wipe_any_arm.toml as a dict, with the arm's [robot] and task.frame, the
+    changes (dotted key -> value) and then the condition (a name of :func:`conditions`)."""
     import tomllib
 
     raw = tomllib.loads((ROOT / "configs" / "wipe_any_arm.toml").read_text())
@@ -62,19 +76,21 @@ def raw_config(arm: str, changes: dict | None = None) -> dict:
         for k in ks[:-1]:
             d = d.setdefault(k, {})
         d[ks[-1]] = value
-    return raw
+    return raw if condition is None else conditions()[condition](raw)
 
 
-def row(arm: str, changes: dict | None = None) -> dict:
-    """The table's figures for one arm."""
+def row(arm: str, changes: dict | None = None, condition: str | None = None) -> dict:
+    """The table's figures for one arm (under the condition, if given)."""
     from fatimp_nd.config import from_dict
     from fatimp_nd.results import compute_metrics
     from fatimp_nd.sim import Simulator
 
-    exp = from_dict(raw_config(arm, changes), source=ROOT / "configs" / "wipe_any_arm.toml")
+    exp = from_dict(raw_config(arm, changes, condition),
+                    source=ROOT / "configs" / "wipe_any_arm.toml")
     m = compute_metrics(Simulator(exp).run(), 0.5)
     z = m["z"]
-    return {"arm": arm, "max_force_error_N": round(z["force_max_error"], 4),
+    head = {"arm": arm} if condition is None else {"arm": arm, "condition": condition}
+    return {**head, "max_force_error_N": round(z["force_max_error"], 4),
             "contact_losses": z["contact_losses"], "torque_saturations": m["torque_saturations"],
             "speed_violations": m["velocity_violations"],
             "peak_speed_ratio": round(m["max_velocity_ratio"], 3),
@@ -87,6 +103,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("arms", nargs="*", help=f"default: all of {', '.join(ARMS)}")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON")
+    ap.add_argument("--condition", action="append", default=[], choices=list(conditions()),
+                    help="an item-6 condition of benchmarks/robustness.py (repeatable)")
     a = ap.parse_args()
     bad = [x for x in a.arms if x not in ARMS]
     if bad:
@@ -96,7 +114,8 @@ def main() -> None:
         k, _, v = kv.partition("=")
         changes[k] = json.loads(v)
     for arm in a.arms or list(ARMS):
-        print(json.dumps(row(arm, changes)), flush=True)
+        for cond in a.condition or [None]:
+            print(json.dumps(row(arm, changes, cond)), flush=True)
 
 
 if __name__ == "__main__":
