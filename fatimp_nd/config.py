@@ -241,7 +241,6 @@ class ControllerConfig:
     delay_compensation: float = 0.0
     delay_model: str = "extrapolate"  # its force model: "extrapolate" | "fat" | "stiffness"
     delay_cutoff: float = 100.0  # [Hz] "extrapolate": cutoff of the surface signal's derivative
-    delay_order: int = 1  # "extrapolate": 1 dirty derivative of u, 2 critically damped u filter
     options: Mapping[str, Any] = field(default_factory=dict)  # the [controller.<kind>] table
     resolved: Any = None  # that table validated, defaults filled (the kind's Options)
     posture: PostureConfig = field(default_factory=lambda: PostureConfig())
@@ -916,7 +915,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
             raise ConfigError(join(p, k), f"options for '{k}' given but controller.kind is "
                               f"'{kind}'")
     options = as_table(t.get(kind, {}), join(p, kind))
-    dc_delay, dc_model, dc_cutoff, dc_order = _delay_compensation(t.get("delay_compensation", 0.0),
+    dc_delay, dc_model, dc_cutoff = _delay_compensation(t.get("delay_compensation", 0.0),
                                              join(p, "delay_compensation"))
     return ControllerConfig(
         kind=kind,
@@ -950,7 +949,6 @@ def _controller(t: Any, m: int) -> ControllerConfig:
         delay_compensation=dc_delay,
         delay_model=dc_model,
         delay_cutoff=dc_cutoff,
-        delay_order=dc_order,
         options=dict(options),
         posture=_posture(t.get("posture", {}), join(p, "posture")),
         singularity=_singularity(t.get("singularity", {}), join(p, "singularity")),
@@ -964,33 +962,23 @@ DELAY_COMPENSATION_MAX_STEPS = 1000
 DELAY_MODELS = ("extrapolate", "fat", "stiffness")
 
 
-def _delay_compensation(v: Any, p: str) -> tuple[float, str, float, int]:
+def _delay_compensation(v: Any, p: str) -> tuple[float, str, float]:
     """``controller.delay_compensation``: tau_c [s] (a number >= 0, 0 = off) or a table
-    ``{delay = tau_c, model = "extrapolate" | "fat" | "stiffness", cutoff = Hz,
-    order = 1 | 2}``; (tau_c, model, cutoff, order).
+    ``{delay = tau_c, model = "extrapolate" | "fat" | "stiffness", cutoff = Hz}``;
+    (tau_c, model, cutoff).
     """
     d = ControllerConfig()
-    model, cutoff, order = d.delay_model, d.delay_cutoff, d.delay_order
+    model, cutoff = d.delay_model, d.delay_cutoff
     if isinstance(v, Mapping):
-        check_keys(v, ("delay", "model", "cutoff", "order"), p, required=("delay",))
+        check_keys(v, ("delay", "model", "cutoff"), p, required=("delay",))
         model = as_str(v.get("model", model), join(p, "model"), DELAY_MODELS)
         cutoff = as_positive(v.get("cutoff", cutoff), join(p, "cutoff"))
-        if "order" in v:
-            o = v["order"]
-            if isinstance(o, bool) or o not in (1, 2):
-                raise ConfigError(join(p, "order"), f"got {show(o)}; expected 1 (the dirty "
-                                  "derivative of u) or 2 (u through a critically damped "
-                                  "second-order low-pass)")
-            if model != "extrapolate":
-                raise ConfigError(join(p, "order"), f"given with model = \"{model}\": the "
-                                  "order is the \"extrapolate\" model's filter of u")
-            order = int(o)
         v, p = v["delay"], join(p, "delay")
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise ConfigError(p, f"got {show(v)}; expected the compensated sensor delay tau_c "
                           "[s], a number >= 0 (0: off), or a table {delay = tau_c, model = "
-                          "\"extrapolate\" | \"fat\" | \"stiffness\", cutoff = Hz, order = 1 | 2}")
-    return as_nonneg(v, p), model, cutoff, order
+                          "\"extrapolate\" | \"fat\" | \"stiffness\", cutoff = Hz}")
+    return as_nonneg(v, p), model, cutoff
 
 
 def _check_delay_compensation(cc: ControllerConfig, control_dt: float) -> None:

@@ -107,10 +107,6 @@ class InnerLaw:
             Z(t - tau_c)) (g_hat's model change over the window); ``"stiffness"``: without
             the W_g term.
         delay_cutoff: ``"extrapolate"``: the cutoff [Hz] of udot's dirty derivative.
-        delay_order: ``"extrapolate"``: 1, f_pred = f_meas + k_e' (x(t) - x(t - tau_c)) +
-            tau_c udot with a first-order dirty derivative; 2, u through a critically
-            damped second-order low-pass at ``delay_cutoff`` with its lag restored,
-            f_pred = k_e' (x(t) - x_e') + u_hat (the raw f_meas not in f_pred).
     """
 
     mode: str
@@ -131,7 +127,6 @@ class InnerLaw:
     delay_steps: int = 0
     delay_model: str = "extrapolate"
     delay_cutoff: float = 100.0
-    delay_order: int = 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -302,12 +297,9 @@ class TaskController:
                                     "contact reference (controller.kind = \"fat\")")
             lay.set("DC_K", kdc)
             lay.set("DC_HEAD", 0)
-            dmode = ("fat", "stiffness", "extrapolate").index(self.law.delay_model)
-            if dmode == 2 and self.law.delay_order == 2:
-                dmode = 3  # kernels.delay.MODE_EXTRAPOLATE2
-            lay.set("DC_MODE", dmode)
+            lay.set("DC_MODE", ("fat", "stiffness", "extrapolate").index(self.law.delay_model))
             lay.sc("DCWC", 2.0 * math.pi * self.law.delay_cutoff)  # [rad/s]
-            lay.block("DCUF", 2 * nf)  # (2 nf,) [N]: the low-pass states of u (order 2: two)
+            lay.block("DCUF", nf)  # (nf,) [N]: the low-pass state of u
             lay.block("DCRING", nf * (kdc + 1))  # (nf, kdc + 1) [N]
             lay.block("DCORR", nf)  # (nf,) [N]
             lay.iblock("DCON", np.zeros(nf, dtype=np.int64))

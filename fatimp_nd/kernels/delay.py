@@ -46,7 +46,7 @@ contact seen by the late sensor since the last step. Scalars: DCOMP
 from . import slots as s
 from .jit import kernel
 
-MODE_FAT, MODE_STIFFNESS, MODE_EXTRAPOLATE, MODE_EXTRAPOLATE2 = 0, 1, 2, 3
+MODE_FAT, MODE_STIFFNESS, MODE_EXTRAPOLATE = 0, 1, 2
 
 
 @kernel
@@ -104,19 +104,6 @@ def delay_correction(w, iw):
             ud = wc * (u - w[uf + a])  # dirty derivative of u [N/s]
             w[uf + a] += (u - w[uf + a]) * al
             c += tau * ud
-        elif mode == MODE_EXTRAPOLATE2:  # the same, u through two first-order stages
-            u = f0 - w[r + old]
-            y1, y2 = uf + a, uf + nf + a
-            if fresh or iw[on + a] == 2:
-                w[y1] = u
-                w[y2] = u
-                iw[on + a] = 1
-            w[y1] += (u - w[y1]) * al
-            e2 = w[y1] - w[y2]  # y2's input minus its state: udot / wc on a ramp [N]
-            w[y2] += e2 * al
-            # u_hat = y2 + (tau_c + 2 (1/wc - T)) wc e2 (each stage lags a ramp by 1/wc - T):
-            # u(t) + tau_c udot on a ramp, the raw f_meas no longer in f_pred
-            c += w[y2] - u + (tau * wc + 2.0 * (1.0 - al)) * e2
         elif mode == MODE_FAT:
             wkx = Wo + (6 * a + 1) * nt  # row W_kx; W_kd is two rows on
             wkd = Wo + (6 * a + 3) * nt
