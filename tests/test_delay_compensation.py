@@ -262,3 +262,24 @@ def test_shipped_delay_config_meets_the_target():
     raw["controller"]["delay_compensation"] = 0.0
     m0 = compute_metrics(simulate(config.from_dict(raw, source=CONFIGS / name)), 0.5)
     assert m0["x"]["force_max_error"] > 0.15
+
+
+@pytest.mark.slow
+def test_shipped_arm_delay_config_meets_the_target():
+    """configs/panda_wipe_delay2ms.toml (issue 9 item 6 on an arm, the 2 ms sensor delay): max
+    force error <= 0.2 N over [0.5, 3] s, no contact loss, path RMS <= 1 mm (measured
+    0.142 N, 0.015 mm); with panda_wipe.toml's fast contact loop (b_d = 100 N s/m) and the
+    same compensation it misses it (measured 0.558 N)."""
+    from fatimp_nd.results import compute_metrics
+    from fatimp_nd.sim import simulate
+
+    name = "panda_wipe_delay2ms.toml"
+    raw = _raw(name)
+    assert raw["sensor"]["delay"] == 2e-3 and raw["controller"]["delay_compensation"] == 2e-3
+    m = compute_metrics(simulate(config.from_dict(raw, source=CONFIGS / name)), 0.5)
+    assert m["failure"] is None
+    assert m["z"]["force_max_error"] <= 0.2 and m["z"]["contact_losses"] == 0
+    assert m["path_rms_error"] <= 1e-3
+    raw["axes"]["z"]["contact"]["b_d"] = 100.0
+    m0 = compute_metrics(simulate(config.from_dict(raw, source=CONFIGS / name)), 0.5)
+    assert m0["failure"] is not None or m0["z"]["force_max_error"] > 0.4
