@@ -247,8 +247,8 @@ def test_compiled_equals_plain_python(comp):
 @pytest.mark.slow
 def test_shipped_delay_config_meets_the_target():
     """configs/finger_case1_delay2ms.toml (issue 9 item 6, the 2 ms sensor delay): max force
-    error <= 0.1 N over [0.5, 1] s, no contact loss, y RMS <= 0.5 mm (measured 0.0925 N);
-    the same run without the compensation misses it (measured 0.208 N)."""
+    error <= 0.1 N over [0.5, 1] s, no contact loss, y RMS <= 0.5 mm (measured 0.0874 N);
+    the same run without the compensation misses it (measured 0.171 N)."""
     from fatimp_nd.results import compute_metrics
     from fatimp_nd.sim import simulate
 
