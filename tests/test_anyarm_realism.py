@@ -62,12 +62,14 @@ def test_unknown_condition_is_a_one_line_usage_error():
 @pytest.mark.slow
 def test_panda_filter_saturates_with_the_10khz_contact_rate_not_at_200():
     """The 500 Hz sensor filter on the Panda wipe: with the automatic contact rate
-    omega_c = 0.2 / T = 2000 1/s the filter's lag (tau = 0.32 ms, omega_c tau = 0.64 rad)
-    saturates joints (1914 samples, docs/robots.md); with omega_c = 200 1/s (the 1 kHz
-    value) none, max force error <= 0.2 N."""
-    fast = wipe.row("panda", condition="filter_500Hz")
-    slow = wipe.row("panda", {"axes.z.contact.bandwidth": 200.0}, "filter_500Hz")
-    assert fast["failure"] is None and fast["torque_saturations"] > 100
+    omega_c = 0.2 / T = 2000 1/s (``bandwidth = "auto"``) the filter's lag (tau = 0.32 ms,
+    omega_c tau = 0.64 rad) saturates joints (with F_e measured and no integral: 1914
+    samples; as shipped otherwise: the run stops at a joint limit, docs/robots.md); with
+    omega_c = 200 1/s, the shipped value (the 1 kHz rule's), none, max force error <= 0.2 N."""
+    fast = wipe.row("panda", {"axes.z.contact.bandwidth": "auto"}, "filter_500Hz")
+    slow = wipe.row("panda", condition="filter_500Hz")
+    assert wipe.raw_config("panda")["axes"]["z"]["contact"]["bandwidth"] == 200.0
+    assert fast["torque_saturations"] > 100
     assert slow["failure"] is None and slow["torque_saturations"] == 0
     assert slow["contact_losses"] == 0 and slow["max_force_error_N"] <= 0.2
     assert slow["path_rms_mm"] <= 1.0
