@@ -362,10 +362,13 @@ def gain_findings(exp: Experiment, parts: Parts) -> list[Finding]:
                 scale = 1.0
                 while scale > 1e-4 and fat_phase_margin(b, kd, kf, ke, scale * c0, H) < 30.0:
                     scale *= 0.7
+                comp = (" of the uncompensated loop (controller.delay_compensation is on and "
+                        "not credited here: its measured margins are in docs/results.md)"
+                        if law.delay_steps > 0 else "")
                 out.append(Finding("fat.rates", f"FAT loop vs sensor and actuator lag ({name})",
                                    -pm, 0.0, f"the phase margin of b_d s^2 + k_d s + H(s) (k_f "
-                                   f"k_e' s + c0) is negative (omega_n = {wn:.4g} rad/s): minus "
-                                   "the margin [deg]",
+                                   f"k_e' s + c0) is negative (omega_n = {wn:.4g} rad/s){comp}: "
+                                   "minus the margin [deg]",
                                    f"x {scale:.3g} (every rate; 30 deg margin)"))
     return out
 

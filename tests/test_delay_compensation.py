@@ -283,3 +283,20 @@ def test_shipped_arm_delay_config_meets_the_target():
     raw["axes"]["z"]["contact"]["b_d"] = 100.0
     m0 = compute_metrics(simulate(config.from_dict(raw, source=CONFIGS / name)), 0.5)
     assert m0["failure"] is not None or m0["z"]["force_max_error"] > 0.4
+
+
+def test_lag_finding_says_the_compensation_is_not_credited():
+    """The shipped delay config: the load-time FAT-loop-vs-lag check still fires (it is
+    computed on the uncompensated loop, deliberately: docs/derivation.md) and says so;
+    without the compensation the same finding has no such note."""
+    from fatimp_nd.check import findings
+
+    exp = config.load(CONFIGS / "finger_case1_delay2ms.toml")
+    lag = [f for f in findings(exp) if f.check.startswith("FAT loop vs sensor")]
+    assert lag and all("not credited" in f.message for f in lag)
+    assert all(f.value > 0.0 for f in lag)  # minus the phase margin [deg]
+    raw = tomllib.loads((CONFIGS / "finger_case1_delay2ms.toml").read_text())
+    raw["controller"]["delay_compensation"] = 0.0
+    off = [f for f in findings(config.from_dict(raw, source=CONFIGS / "x.toml"))
+           if f.check.startswith("FAT loop vs sensor")]
+    assert off and not any("not credited" in f.message for f in off)
