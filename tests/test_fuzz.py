@@ -99,8 +99,37 @@ def test_mutated_configs(worker, base):
     check()
     assert problems == []
     assert sum(seen.values()) >= QUICK_CONFIGS // 2
-    # the strategies reach both sides: accepted runs and refused configs
-    assert seen.get("refused", 0) > 0 and seen.get("ok", 0) + seen.get("stopped", 0) > 0
+    # that the strategy reaches both sides (accepted and refused configs) is asserted on a
+    # larger sample below: 40 draws are too few for it (about 1 in 20 mutated configs is
+    # accepted, so a derandomised stream can hold none after a change to the configs)
+
+
+@pytest.mark.slow  # ~200 in-process loads
+def test_config_strategy_reaches_both_sides(tmp_path):
+    """The mutated-config strategy is not degenerate: of 200 derandomised draws, loaded
+    in-process (config.load, what `fatimp run` does first), some are accepted and some
+    refused with a FatimpError; anything else raised is a defect and fails the test."""
+    from fatimp_nd import config
+    from fatimp_nd.exceptions import FatimpError
+
+    seen = {"accepted": 0, "refused": 0}
+
+    @settings(max_examples=200, deadline=None, database=None, derandomize=True,
+              phases=[Phase.generate], suppress_health_check=list(HealthCheck))
+    @given(fuzzlib.config_cases())
+    def check(case):
+        p = tmp_path / "config.toml"
+        p.write_bytes(case.files["config.toml"])
+        try:
+            config.load(p)
+        except FatimpError:
+            seen["refused"] += 1
+        else:
+            seen["accepted"] += 1
+
+    check()
+    print(f"mutated configs: {seen}")
+    assert seen["accepted"] > 0 and seen["refused"] > 0, seen
 
 
 def test_verdict_catches_what_it_must():
