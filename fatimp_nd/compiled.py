@@ -16,16 +16,21 @@ With ``shared=True`` the controller and the plant use one pin.Data: one
 and the forward dynamics (a = M^-1 (tau - J^T f - nle) from the Cholesky of that M).
 ``shared=False`` gives the plant its own Data (and, with ``plant_model``, its own
 model); ``forward="aba"`` takes the forward dynamics from ``pin.aba`` on the plant's
-Data instead of the Cholesky.
+Data instead of the Cholesky. A plant whose Pinocchio model is equal to the
+controller's (``pin.Model ==``: every member, e.g. a ``[plant]`` table with friction or
+actuator dynamics only) shares the controller's Data like the controller's own model.
 
 The kernels are compiled by numba when it is present (``FATIMP_JIT=0`` runs them as
 Python; ``lists=True`` then runs them on Python lists, ~3x faster than on arrays).
 The result is a :class:`~fatimp_nd.results.Trajectory` with today's layout.
 
-:meth:`fatimp_nd.sim.Simulator.run` (``fatimp run``, ``compare``, sweeps) is this loop
-with ``forward="aba"``: ``computeJointJacobians`` + ``aba`` on the plant's own Data, the
-former Python plant's calls in its order, so its trajectories are that plant's; the
-default (one Data, Cholesky) is faster and agrees to rounding.
+:meth:`fatimp_nd.sim.Simulator.run` (``fatimp run``, ``compare``, sweeps) is this loop:
+with one Data and the Cholesky where :func:`cholesky_problem` finds nothing against it
+(``simulation.forward_dynamics = "auto"`` or ``"cholesky"``: controller and plant on
+one model, control every plant step), else with ``forward="aba"``
+(``computeJointJacobians`` + ``aba`` on the plant's own Data, the Python plant's calls
+in its order, so its trajectories are that plant's bit for bit). The two agree to
+rounding (tests/test_forward_dynamics.py).
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ import pinocchio as pin
 
 from .build import Parts, build
 from .config import Experiment
+from .config import cholesky_problem as _config_cholesky_problem
 from .exceptions import SimulationError
 from .kernels import jit as _jit
 from .kernels import layout as _layout
@@ -133,6 +139,27 @@ def same_kinematics(a: pin.Model, b: pin.Model) -> bool:
                and a.jointPlacements[i] == b.jointPlacements[i] for i in range(1, a.njoints))
 
 
+def cholesky_problem(exp: Experiment, parts: Parts) -> str | None:
+    """Why the run of ``exp`` on ``parts`` cannot take the plant's forward dynamics from
+    the controller's ``computeAllTerms`` (one Data, a = M^-1 (tau - J^T f - nle) by the
+    Cholesky of that M; ``simulation.forward_dynamics``), or None where it can: what the
+    config says (:func:`fatimp_nd.config.cholesky_problem`), then Pinocchio's plant on a
+    model exactly equal to the controller's (``pin.Model ==``: joints, frames, inertias,
+    armature, gravity, limits, every member), so that M and nle of the controller's Data
+    are the plant's.
+    """
+    why = _config_cholesky_problem(exp.simulation, exp.plant, exp.controller)
+    if why is not None:
+        return why
+    plant = parts.plant
+    if not isinstance(plant, Plant):
+        return f"the plant {type(plant).__name__} is not Pinocchio's"
+    cm, pm = parts.controller.robot.model, plant.robot.model
+    if not (pm is cm or pm == cm):
+        return "the plant's Pinocchio model is not the controller's"
+    return None
+
+
 @dataclass
 class Timing:
     """Seconds spent: packing, loading/compiling the kernels, the step loop."""
@@ -198,7 +225,10 @@ class CompiledRun:
         else:
             self.probot = robot
         self.pmodel = plant_model if plant_model is not None else self.probot.model
-        own = self.pmodel is not self.cmodel
+        # a plant model equal to the controller's in every member is the controller's: M,
+        # nle, J of the controller's Data are the plant's (a given plant_model stays apart)
+        own = not (self.pmodel is self.cmodel
+                   or (plant_model is None and self.pmodel == self.cmodel))
         self.shared = shared and not own and forward == "cholesky"
         if (self.pmodel.nq, self.pmodel.nv) != (self.cmodel.nq, self.cmodel.nv):
             raise ValueError("the plant's model must have the controller model's nq and nv")

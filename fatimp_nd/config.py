@@ -59,6 +59,11 @@ class SimulationConfig:
     log_dt: float = 1e-4
     joint_limit_margin: float = 0.2  # [rad | m] beyond the URDF limits before the run stops
     max_steps: int = 20_000_000  # the most plant steps (duration / dt) a run may take
+    #: the plant's forward dynamics: "aba" (pin.aba on the plant's Data), "cholesky"
+    #: (a = M^-1 (tau - J^T f - nle) from the Cholesky of the controller's M, where
+    #: :func:`cholesky_problem` finds nothing against it), "auto" (cholesky where it
+    #: applies, else aba)
+    forward_dynamics: str = "auto"
 
     @property
     def n_steps(self) -> int:
@@ -506,6 +511,12 @@ def from_dict(raw: Mapping[str, Any], source: Path | None = None,
     sensor = _sensor(raw.get("sensor", {}), sim.control_dt)
     metrics = _metrics(raw.get("metrics", {}), sim)
     plant = _plant(raw["plant"], base, sim.dt) if "plant" in raw else None
+    if sim.forward_dynamics == "cholesky":
+        why = cholesky_problem(sim, plant, controller)
+        if why is not None:
+            raise ConfigError("simulation.forward_dynamics",
+                              f"got \"cholesky\", but {why}; use \"auto\" (Cholesky where "
+                              "it applies, else pin.aba) or \"aba\"")
     if "sweep" in raw:  # checked here, used by ``fatimp sweep`` only (docs/sweeps.md)
         _sweep_table(raw["sweep"], "sweep")
     return Experiment(
@@ -585,7 +596,7 @@ def _simulation(t: Any) -> SimulationConfig:
     p = "simulation"
     t = as_table(t, p)
     check_keys(t, ("duration", "dt", "control_dt", "log_dt", "joint_limit_margin",
-                   "max_steps"), p)
+                   "max_steps", "forward_dynamics"), p)
     d = SimulationConfig()
     duration = as_positive(t.get("duration", d.duration), join(p, "duration"))
     dt = as_positive(t.get("dt", d.dt), join(p, "dt"))
@@ -620,7 +631,52 @@ def _simulation(t: Any) -> SimulationConfig:
         )
     margin = as_nonneg(t.get("joint_limit_margin", d.joint_limit_margin),
                        join(p, "joint_limit_margin"))
-    return SimulationConfig(duration, dt, cdt, ldt, margin, max_steps)
+    fd = as_str(t.get("forward_dynamics", d.forward_dynamics), join(p, "forward_dynamics"),
+                FORWARD_DYNAMICS)
+    return SimulationConfig(duration, dt, cdt, ldt, margin, max_steps, fd)
+
+
+#: values of ``simulation.forward_dynamics``
+FORWARD_DYNAMICS = ("auto", "aba", "cholesky")
+#: the ``[plant]`` keys that make the plant's model differ from the controller's, with
+#: their no-change values
+PLANT_MODEL_KEYS = (("urdf", None), ("mass_scale", 1.0), ("inertia_scale", 1.0),
+                    ("mass_spread", 0.0), ("inertia_spread", 0.0), ("com_spread", 0.0),
+                    ("links", {}), ("armature", 0.0))
+
+
+def cholesky_problem(sim: SimulationConfig, plant: PlantConfig | None,
+                     controller: ControllerConfig) -> str | None:
+    """Why the plant of this config cannot take its forward dynamics from the
+    controller's ``computeAllTerms`` (a = M^-1 (tau - J^T f - nle) by the Cholesky of the
+    controller's M: ``simulation.forward_dynamics = "cholesky"``), or None where it can.
+
+    It can where: the controller runs every plant step (control_dt = dt: one
+    ``computeAllTerms`` at (q_k, v_k) serves the controller and the plant); the run is
+    :class:`~fatimp_nd.compiled.CompiledRun`'s loop (not the admittance interface's
+    hybrid loop); the plant is Pinocchio's on the controller's model (no ``[plant]`` key
+    that changes the model: another URDF, masses, inertias, CoMs, armature). The plant's
+    joint friction and actuator dynamics do not stand in the way: they enter as torques
+    (the friction's dt D(v) on M's diagonal, as with aba). What needs the built robot
+    (the two models exactly equal) :func:`fatimp_nd.compiled.cholesky_problem` checks.
+    """
+    ratio = int(round(sim.control_dt / sim.dt))
+    if ratio != 1:
+        return (f"simulation.control_dt = {sim.control_dt:g} s is {ratio} plant steps "
+                f"(dt = {sim.dt:g} s): the Cholesky path is taken only where the "
+                "controller's computeAllTerms serves every plant step")
+    if controller.mode == "admittance":
+        return ("controller.mode = \"admittance\" runs the hybrid loop, whose plant "
+                "integrates with pin.aba")
+    if plant is not None:
+        if plant.engine != "pinocchio":
+            return f"plant.engine = \"{plant.engine}\": that engine integrates the plant"
+        for key, same in PLANT_MODEL_KEYS:
+            val = getattr(plant, key)
+            if (any(x != same for x in val) if isinstance(val, tuple) else val != same):
+                return (f"plant.{key} makes the plant's model differ from the "
+                        "controller's (its M and nle are not the controller's)")
+    return None
 
 
 def _robot(t: Any, base: Path) -> RobotConfig:

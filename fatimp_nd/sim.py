@@ -10,7 +10,10 @@ Per plant step of dt [s] (deterministic for a config):
    limits and held until its next update;
 3. the plant advances one step under sat(tau) (:meth:`~fatimp_nd.plant.Plant.advance`:
    ``qdd = ABA(q, v, sat(tau) - J^T f)``; ``v += dt qdd``; ``q += dt v``, plus the
-   ``[plant]`` table's friction and actuator dynamics).
+   ``[plant]`` table's friction and actuator dynamics), or with
+   ``qdd = M^-1 (sat(tau) - J^T f - nle)`` from the Cholesky of the M that the
+   controller's ``computeAllTerms`` made at this (q, v) where controller and plant share
+   the model and the controller runs every step (``simulation.forward_dynamics``).
 
 The controller computes with the nominal model; the plant integrates its own (the
 same one without a ``[plant]`` table), or MuJoCo does (``[plant] engine = "mujoco"``,
@@ -19,11 +22,17 @@ logged sample to fill the task-space kinematics and the surfaces for the log).
 
 Where the experiment compiles (every shipped config but the MuJoCo plant's),
 :meth:`Simulator.run` is :class:`~fatimp_nd.compiled.CompiledRun`'s loop: one kernel
-workspace for every part, Pinocchio's calls of the plant (``computeJointJacobians``,
-``aba`` on its own Data) and the controller's (``computeAllTerms``) in between. Else the
-hybrid loop :meth:`Simulator._run` calls the parts' methods in the same order (each on
-the same kernels; a plug-in controller's ``step`` or MuJoCo in Python): the same run,
-bit for bit, where both can run it.
+workspace for every part, Pinocchio's calls in between. Its forward dynamics
+(``simulation.forward_dynamics``, default ``"auto"``): where controller and plant share
+the model and control runs every plant step (:func:`~fatimp_nd.compiled.cholesky_problem`
+finds nothing against it) one ``computeAllTerms`` per step on one Data serves the
+controller, the contact kinematics and a = M^-1 (tau - J^T f - nle) by the Cholesky of
+that M (kernels ``forward_dynamics``, ``cholesky``); else the plant's own
+``computeJointJacobians`` (or the controller's joint Jacobians) and ``aba`` on its own
+Data. The two agree to rounding, not bit for bit (tests/test_forward_dynamics.py). The
+hybrid loop :meth:`Simulator._run` calls the parts' methods in the order of the aba loop
+(each on the same kernels; a plug-in controller's ``step`` or MuJoCo in Python): the
+same run as the aba loop, bit for bit, where both can run it.
 
 The run stops early with a :class:`~fatimp_nd.exceptions.SimulationError`
 message recorded in the trajectory (and what was logged kept) if the state
@@ -41,13 +50,14 @@ from .build import build
 from .compiled import (
     CompiledRun,
     NotCompilable,
+    cholesky_problem,
     joint_limit_rows,
     state_failure,
     velocity_limits,
 )
 from .config import Experiment
 from .control import TaskController
-from .exceptions import SimulationError
+from .exceptions import ConfigError, SimulationError
 from .plant import Plant
 from .results import Trajectory
 from .robot import RobotModel
@@ -92,6 +102,12 @@ class Simulator:
         (or instance) replaces ``TaskController.step``, a sensor that is not a
         ``ForceSensor``, a plant, environment or task space replaced after construction,
         or a part without a kernel (a contact reference plug-in).
+
+        Its forward dynamics: the Cholesky of the controller's M on one Data where
+        ``simulation.forward_dynamics`` is ``"cholesky"`` or ``"auto"`` and
+        :func:`~fatimp_nd.compiled.cholesky_problem` finds nothing against it; else
+        ``pin.aba`` on the plant's Data. ``"cholesky"`` where that finds a problem is a
+        :class:`~fatimp_nd.exceptions.ConfigError` naming it.
         """
         ctrl = self.ctrl
         if not isinstance(self.plant, Plant) or not isinstance(ctrl, TaskController):
@@ -110,13 +126,21 @@ class Simulator:
         changes = {k: val for k, val in mine if val is not getattr(parts, k)}
         if changes:  # replaced after construction: the driver runs those
             parts = dataclasses.replace(parts, **changes)
+        fd = self.exp.simulation.forward_dynamics
+        why = None if fd == "aba" else cholesky_problem(self.exp, parts)
+        if fd == "cholesky" and why is not None:
+            raise ConfigError("simulation.forward_dynamics", f"got \"cholesky\", but {why}; "
+                              "use \"auto\" or \"aba\"")
+        forward = "aba" if fd == "aba" or why is not None else "cholesky"
         try:
-            # pin.aba on the plant's own Data, like the plant's own step: the trajectory
-            # of the hybrid loop bit for bit (the Cholesky path of a shared Data agrees
-            # to rounding only, which marginal runs amplify: docs/performance.md)
-            return CompiledRun(self.exp, parts=parts, forward="aba")
+            # Cholesky: one Data, one computeAllTerms per step (agrees with aba to
+            # rounding, docs/performance.md); aba: pin.aba on the plant's own Data, like
+            # the plant's own step (the hybrid loop's trajectory bit for bit)
+            cr = CompiledRun(self.exp, parts=parts, forward=forward)
         except NotCompilable:
             return None
+        assert forward == "aba" or cr.shared  # cholesky_problem: the models are equal
+        return cr
 
     def run(self, progress=None) -> Trajectory:
         """Simulate ``exp.simulation.duration`` seconds; returns the logged trajectory.
@@ -135,6 +159,12 @@ class Simulator:
         self.compiled = cr = self.compiled_run()
         if cr is not None:
             return cr.run(progress=progress)
+        if self.exp.simulation.forward_dynamics == "cholesky":
+            raise ConfigError("simulation.forward_dynamics", "got \"cholesky\", but this "
+                              "run takes the hybrid loop (a controller whose step is "
+                              "replaced, a part without a kernel or a part replaced after "
+                              "construction), whose plant integrates with pin.aba; use "
+                              "\"auto\" or \"aba\"")
         self._log: Trajectory | None = None
         try:
             return self._run(progress)
