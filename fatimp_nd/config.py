@@ -640,9 +640,9 @@ def _simulation(t: Any) -> SimulationConfig:
 FORWARD_DYNAMICS = ("auto", "aba", "cholesky")
 #: the ``[plant]`` keys that make the plant's model differ from the controller's, with
 #: their no-change values
-PLANT_MODEL_KEYS = (("urdf", None), ("mass_scale", 1.0), ("inertia_scale", 1.0),
-                    ("mass_spread", 0.0), ("inertia_spread", 0.0), ("com_spread", 0.0),
-                    ("links", {}), ("armature", 0.0))
+PLANT_MODEL_KEYS: tuple[tuple[str, Any], ...] = (
+    ("urdf", None), ("mass_scale", 1.0), ("inertia_scale", 1.0), ("mass_spread", 0.0),
+    ("inertia_spread", 0.0), ("com_spread", 0.0), ("links", {}), ("armature", 0.0))
 
 
 def cholesky_problem(sim: SimulationConfig, plant: PlantConfig | None,
