@@ -241,10 +241,11 @@ HYBRID = [("finger_case1_realistic.toml", 0.15, None, {}),
 @pytest.mark.parametrize("name,dur,kind,sec", HYBRID)
 def test_simulator_runs_the_driver_and_its_hybrid_loop_gives_the_same_run(name, dur, kind,
                                                                           sec):
-    """Simulator.run is CompiledRun's loop (pin.aba on the plant's Data); a controller
-    whose step is replaced runs the hybrid loop, whose parts (plant, environment, sensor,
-    clip, checks) call the same kernels: the two runs are equal bit for bit."""
-    exp = _short(name, dur, kind, **sec)
+    """Simulator.run is CompiledRun's loop (with forward_dynamics = "aba": pin.aba on the
+    plant's Data); a controller whose step is replaced runs the hybrid loop, whose parts
+    (plant, environment, sensor, clip, checks) call the same kernels: the two runs are
+    equal bit for bit (the Cholesky path against it: tests/test_forward_dynamics.py)."""
+    exp = _short(name, dur, kind, **{**sec, "simulation": {"forward_dynamics": "aba"}})
     sim = Simulator(exp)
     a = sim.run()
     assert isinstance(sim.compiled, CompiledRun) and sim.compiled.forward == "aba"
