@@ -6,8 +6,8 @@ contact transient and contact, logged at the config's log rate). Every repeat ti
 floor and each variant in turn (interleaved), so the ratios share the machine's load;
 medians over the repeats. The load average is printed before and after.
 
-    python benchmarks/bench_step.py [--repeats 9] [--duration 0.3] [--today] [--hybrid]
-                                    [--own-kinematics] [--python] [CONFIG ...]
+    python benchmarks/bench_step.py [--repeats 9] [--duration 0.3] [--today] [--aba]
+                                    [--hybrid] [--own-kinematics] [--python] [CONFIG ...]
 
 Variants:
 
@@ -17,11 +17,16 @@ Variants:
   perturbed plant costs), its own computeAllTerms every step, the controller's at
   control steps;
 - ``today`` (``--today``): ``Simulator.run`` as a whole (what ``fatimp run`` runs:
-  since the driver switch ``CompiledRun``'s loop with ``pin.aba`` on the plant's own
-  Data, its packing included; before it, the Python loop);
-- ``own_kin`` (``--own-kinematics``): ``Simulator.run`` as ``today`` but with the plant's
-  own ``computeJointJacobians`` every step (``CompiledRun.kin_from_ctrl`` off: the loop
-  before the contact kinematics were read from the controller's ``computeAllTerms``);
+  ``CompiledRun``'s loop, its packing included, with ``simulation.forward_dynamics`` as
+  the config has it, default ``"auto"``: the Cholesky of the controller's M on one Data
+  where controller and plant share the model and control runs every step, else
+  ``pin.aba`` on the plant's own Data);
+- ``today_aba`` (``--aba``): ``Simulator.run`` with ``forward_dynamics = "aba"`` (what
+  ``fatimp run`` ran before the key);
+- ``own_kin`` (``--own-kinematics``): ``Simulator.run`` with ``forward_dynamics = "aba"``
+  and the plant's own ``computeJointJacobians`` every step (``CompiledRun.kin_from_ctrl``
+  off: the aba loop before the contact kinematics were read from the controller's
+  ``computeAllTerms``);
 - ``hybrid`` (``--hybrid``): ``Simulator.run`` with the controller's ``step`` replaced
   (a plug-in controller): the hybrid loop, every part's method on the kernels;
 - ``python`` (``--python``): the kernels run as plain Python (numba off).
@@ -33,6 +38,7 @@ Targets (issue 10): shared <= 2x (finger), <= 1.5x (panda, ur5); separate <= 3x 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import statistics
@@ -50,12 +56,11 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ("finger_case1.toml", "panda_wipe.toml", "ur5_polish.toml", "panda_wipe_1khz.toml")
 
 
-def _short(exp, duration: float, log_dt: float | None = None):
+def _short(exp, duration: float, log_dt: float | None = None, forward: str | None = None):
     s = exp.simulation
-    return exp.with_changes(simulation=type(s)(
-        duration=min(s.duration, duration), dt=s.dt, control_dt=s.control_dt,
-        log_dt=s.log_dt if log_dt is None else log_dt,
-        joint_limit_margin=s.joint_limit_margin))
+    return exp.with_changes(simulation=dataclasses.replace(
+        s, duration=min(s.duration, duration), log_dt=s.log_dt if log_dt is None else log_dt,
+        forward_dynamics=s.forward_dynamics if forward is None else forward))
 
 
 def _quiet(msg: str) -> None:
@@ -63,16 +68,17 @@ def _quiet(msg: str) -> None:
 
 
 def bench(path: Path, repeats: int, duration: float, today: bool, python: bool,
-          hybrid: bool = False, own_kin: bool = False) -> dict:
+          hybrid: bool = False, own_kin: bool = False, aba: bool = False) -> dict:
     """Medians [us per step] of the floor and each variant for the config at ``path``."""
     return bench_exp(config.load(path), repeats, duration, today, python, hybrid=hybrid,
-                     own_kin=own_kin)
+                     own_kin=own_kin, aba=aba)
 
 
 def bench_exp(exp, repeats: int, duration: float, today: bool = False, python: bool = False,
-              separate: bool = True, hybrid: bool = False, own_kin: bool = False) -> dict:
+              separate: bool = True, hybrid: bool = False, own_kin: bool = False,
+              aba: bool = False) -> dict:
     """:func:`bench` for an Experiment."""
-    fns, n, failure = timers(exp, duration, today, python, separate, hybrid, own_kin)
+    fns, n, failure = timers(exp, duration, today, python, separate, hybrid, own_kin, aba)
     for f in fns.values():  # warm-up: kernels loaded, caches warm
         f()
     res = {k: [] for k in fns}
@@ -87,7 +93,8 @@ def bench_exp(exp, repeats: int, duration: float, today: bool = False, python: b
 
 
 def timers(exp, duration: float, today: bool = False, python: bool = False,
-           separate: bool = True, hybrid: bool = False, own_kin: bool = False):
+           separate: bool = True, hybrid: bool = False, own_kin: bool = False,
+           aba: bool = False):
     """({name: fn() -> us per step}, steps, failure) for the floor and each variant."""
     short = _short(exp, duration)
     # the states of the run, for the floor (log every step)
@@ -141,10 +148,21 @@ def timers(exp, duration: float, today: bool = False, python: bool = False,
             return (time.perf_counter() - t0) / n * 1e6
 
         fns["today"] = today_fn
+    if aba:
+        from fatimp_nd.sim import Simulator
+
+        sim_aba = Simulator(_short(exp, duration, forward="aba"))
+
+        def aba_fn() -> float:
+            t0 = time.perf_counter()
+            sim_aba.run()
+            return (time.perf_counter() - t0) / n * 1e6
+
+        fns["today_aba"] = aba_fn
     if own_kin:
         from fatimp_nd.sim import Simulator
 
-        own = Simulator(short)
+        own = Simulator(_short(exp, duration, forward="aba"))
 
         def own_fn() -> float:
             t0 = time.perf_counter()
@@ -177,6 +195,8 @@ def main(argv=None) -> None:
     p.add_argument("--repeats", type=int, default=9)
     p.add_argument("--duration", type=float, default=0.3, help="simulated seconds per run")
     p.add_argument("--today", action="store_true", help="also time Simulator.run")
+    p.add_argument("--aba", action="store_true",
+                   help="also time Simulator.run with simulation.forward_dynamics = 'aba'")
     p.add_argument("--python", action="store_true", help="also time the kernels as Python")
     p.add_argument("--hybrid", action="store_true",
                    help="also time Simulator.run's hybrid loop (a replaced controller step)")
@@ -191,7 +211,7 @@ def main(argv=None) -> None:
           f"({a.duration} s runs from t = 0); ratio = step / floor")
     for c in a.configs:
         r = bench(Path(c), a.repeats, a.duration, a.today, a.python, a.hybrid,
-                  a.own_kinematics)
+                  a.own_kinematics, a.aba)
         fl = r["floor"]
         mn = r["_min"]
         cols = "  ".join(f"{k} {v:7.2f} ({v / fl:5.2f}x, min {mn[k] / mn['floor']:.2f}x)"
