@@ -772,7 +772,8 @@ def inner_law(cc: ControllerConfig, m: int,
                     _per_axis(cc.integral_limit, m),  # (m,) [N | N m]
                     cc.integral_contact,
                     int(round(cc.delay_compensation / control_dt))
-                    if cc.delay_compensation > 0.0 else 0, cc.delay_model, cc.delay_cutoff)
+                    if cc.delay_compensation > 0.0 else 0, cc.delay_model, cc.delay_cutoff,
+                    cc.delay_curvature)
 
 
 def make_reference(exp: Experiment) -> ContactReference | None:

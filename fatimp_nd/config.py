@@ -241,6 +241,7 @@ class ControllerConfig:
     delay_compensation: float = 0.0
     delay_model: str = "extrapolate"  # its force model: "extrapolate" | "fat" | "stiffness"
     delay_cutoff: float = 100.0  # [Hz] "extrapolate": cutoff of the surface signal's derivative
+    delay_curvature: float = 0.0  # [Hz] "extrapolate": cutoff of the curvature term (0: off)
     options: Mapping[str, Any] = field(default_factory=dict)  # the [controller.<kind>] table
     resolved: Any = None  # that table validated, defaults filled (the kind's Options)
     posture: PostureConfig = field(default_factory=lambda: PostureConfig())
@@ -915,7 +916,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
             raise ConfigError(join(p, k), f"options for '{k}' given but controller.kind is "
                               f"'{kind}'")
     options = as_table(t.get(kind, {}), join(p, kind))
-    dc_delay, dc_model, dc_cutoff = _delay_compensation(t.get("delay_compensation", 0.0),
+    dc_delay, dc_model, dc_cutoff, dc_curv = _delay_compensation(t.get("delay_compensation", 0.0),
                                              join(p, "delay_compensation"))
     return ControllerConfig(
         kind=kind,
@@ -949,6 +950,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
         delay_compensation=dc_delay,
         delay_model=dc_model,
         delay_cutoff=dc_cutoff,
+        delay_curvature=dc_curv,
         options=dict(options),
         posture=_posture(t.get("posture", {}), join(p, "posture")),
         singularity=_singularity(t.get("singularity", {}), join(p, "singularity")),
@@ -962,23 +964,28 @@ DELAY_COMPENSATION_MAX_STEPS = 1000
 DELAY_MODELS = ("extrapolate", "fat", "stiffness")
 
 
-def _delay_compensation(v: Any, p: str) -> tuple[float, str, float]:
+def _delay_compensation(v: Any, p: str) -> tuple[float, str, float, float]:
     """``controller.delay_compensation``: tau_c [s] (a number >= 0, 0 = off) or a table
-    ``{delay = tau_c, model = "extrapolate" | "fat" | "stiffness", cutoff = Hz}``;
-    (tau_c, model, cutoff).
+    ``{delay = tau_c, model = "extrapolate" | "fat" | "stiffness", cutoff = Hz,
+    curvature = Hz}``; (tau_c, model, cutoff, curvature).
     """
     d = ControllerConfig()
-    model, cutoff = d.delay_model, d.delay_cutoff
+    model, cutoff, curv = d.delay_model, d.delay_cutoff, d.delay_curvature
     if isinstance(v, Mapping):
-        check_keys(v, ("delay", "model", "cutoff"), p, required=("delay",))
+        check_keys(v, ("delay", "model", "cutoff", "curvature"), p, required=("delay",))
         model = as_str(v.get("model", model), join(p, "model"), DELAY_MODELS)
         cutoff = as_positive(v.get("cutoff", cutoff), join(p, "cutoff"))
+        curv = as_nonneg(v.get("curvature", curv), join(p, "curvature"))
+        if curv > 0.0 and model != "extrapolate":
+            raise ConfigError(join(p, "curvature"), f"got {curv:g} Hz with model = "
+                              f"\"{model}\": the curvature term extrapolates the surface "
+                              "signal u of the \"extrapolate\" model only")
         v, p = v["delay"], join(p, "delay")
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise ConfigError(p, f"got {show(v)}; expected the compensated sensor delay tau_c "
                           "[s], a number >= 0 (0: off), or a table {delay = tau_c, model = "
                           "\"extrapolate\" | \"fat\" | \"stiffness\", cutoff = Hz}")
-    return as_nonneg(v, p), model, cutoff
+    return as_nonneg(v, p), model, cutoff, curv
 
 
 def _check_delay_compensation(cc: ControllerConfig, control_dt: float) -> None:

@@ -107,6 +107,8 @@ class InnerLaw:
             Z(t - tau_c)) (g_hat's model change over the window); ``"stiffness"``: without
             the W_g term.
         delay_cutoff: ``"extrapolate"``: the cutoff [Hz] of udot's dirty derivative.
+        delay_curvature: ``"extrapolate"``: the cutoff [Hz] of the curvature term
+            (tau_c (1/w_u - T/2) + tau_c^2/2) u'' (0: off; docs/derivation.md).
     """
 
     mode: str
@@ -127,6 +129,7 @@ class InnerLaw:
     delay_steps: int = 0
     delay_model: str = "extrapolate"
     delay_cutoff: float = 100.0
+    delay_curvature: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -299,7 +302,8 @@ class TaskController:
             lay.set("DC_HEAD", 0)
             lay.set("DC_MODE", ("fat", "stiffness", "extrapolate").index(self.law.delay_model))
             lay.sc("DCWC", 2.0 * math.pi * self.law.delay_cutoff)  # [rad/s]
-            lay.block("DCUF", nf)  # (nf,) [N]: the low-pass state of u
+            lay.sc("DCWC2", 2.0 * math.pi * self.law.delay_curvature)  # [rad/s], 0: off
+            lay.block("DCUF", 3 * nf)  # (3 nf,): the low-pass states of u [N], udot [N/s], u'' [N/s^2]
             lay.block("DCRING", nf * (kdc + 1))  # (nf, kdc + 1) [N]
             lay.block("DCORR", nf)  # (nf,) [N]
             lay.iblock("DCON", np.zeros(nf, dtype=np.int64))

@@ -73,6 +73,9 @@ def delay_correction(w, iw):
     sc = iw[s.O_SC]
     tau, wc = k * w[sc + s.S_DT], w[sc + s.S_DCWC]
     al = min(wc * w[sc + s.S_DT], 1.0)
+    w2 = w[sc + s.S_DCWC2]  # [rad/s] the curvature term's cutoff (0: off)
+    a2 = min(w2 * w[sc + s.S_DT], 1.0)
+    cq = tau * (1.0 / wc - 0.5 * w[sc + s.S_DT]) + 0.5 * tau * tau if wc > 0.0 else 0.0
     h = (iw[s.DC_HEAD] + 1) % n  # the slot of now; (h + 1) % n holds k periods ago
     iw[s.DC_HEAD] = h
     old = (h + 1) % n
@@ -98,12 +101,21 @@ def delay_correction(w, iw):
             continue
         if mode == MODE_EXTRAPOLATE:  # u = f_meas - k_e' x(t - tau_c), extrapolated
             u = f0 - w[r + old]
-            if fresh or iw[on + a] == 2:  # a first touch: udot starts from 0
+            reset = fresh or iw[on + a] == 2
+            if reset:  # a first touch: udot (and u'') start from 0
                 w[uf + a] = u
                 iw[on + a] = 1
             ud = wc * (u - w[uf + a])  # dirty derivative of u [N/s]
             w[uf + a] += (u - w[uf + a]) * al
             c += tau * ud
+            if w2 > 0.0:  # the curvature term: u'' at w2 (a dirty derivative of ud, a
+                v1, v2 = uf + nf + a, uf + 2 * nf + a  # low-pass), times the lag
+                if reset:
+                    w[v1], w[v2] = ud, 0.0
+                udd = w2 * (ud - w[v1])  # [N/s^2]
+                w[v1] += (ud - w[v1]) * a2
+                w[v2] += (udd - w[v2]) * a2
+                c += cq * w[v2]  # cq = tau_c (1/w_u - T/2) + tau_c^2 / 2 [s^2]
         elif mode == MODE_FAT:
             wkx = Wo + (6 * a + 1) * nt  # row W_kx; W_kd is two rows on
             wkd = Wo + (6 * a + 3) * nt

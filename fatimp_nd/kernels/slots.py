@@ -84,6 +84,7 @@ TPREV DTROT FTHRESH SBIAS SALPHA DZ SSTD SDRIFT SRANGE SRES SDTS ABETA PINVEPS T
 VELMAX
 """.split())
 SC += ("DCWC",)  # predictor: [rad/s] the cutoff of the "extrapolate" model's udot
+SC += ("DCWC2",)  # fingernoise: [rad/s] the cutoff of the "extrapolate" curvature term (0: off)
 
 _i = 0
 for _n in SCALARS:
