@@ -29,9 +29,10 @@ KE, XE = 50000.0, 0.042  # [N/m] k_e' (= k_e below), [m] x_e'
 MODES = {"fat": 0, "stiffness": 1, "extrapolate": 2}
 
 
-def _predictor(k, mode, nt=5, wb=2.0 * math.pi / 1.4, cutoff=100.0, W=None):
+def _predictor(k, mode, nt=5, wb=2.0 * math.pi / 1.4, cutoff=100.0, W=None, curvature=0.0):
     """A workspace with just what ``delay_correction`` reads: one force axis (task axis
-    0 of m = 1), tau_c = k T, the FAT basis of nt terms at frequency wb [rad/s]."""
+    0 of m = 1), tau_c = k T, the FAT basis of nt terms at frequency wb [rad/s], the
+    curvature term's cutoff [Hz] (0: off)."""
     h = (nt - 1) // 2
     lay = Layout()
     for name, v in (("NF", 1), ("M", 1), ("DC_K", k), ("DC_HEAD", 0), ("DCOMP", 1),
@@ -50,9 +51,10 @@ def _predictor(k, mode, nt=5, wb=2.0 * math.pi / 1.4, cutoff=100.0, W=None):
     lay.block("DCROT", np.concatenate([np.cos(ang), np.sin(ang)]))
     lay.block("DCRING", k + 1)
     lay.block("DCORR", 1)
-    lay.block("DCUF", 1)
+    lay.block("DCUF", 3)
     lay.sc("DT", T)
     lay.sc("DCWC", 2.0 * math.pi * cutoff)
+    lay.sc("DCWC2", 2.0 * math.pi * curvature)
     w, iw = lay.build()
     return lay, w, iw
 
@@ -168,6 +170,49 @@ def test_extrapolate_exact_for_a_surface_moving_at_constant_speed():
     np.testing.assert_allclose(stiff[2000:] - f[2000:], KE * v * k * T, rtol=1e-9)
 
 
+@pytest.mark.parametrize("cutoff,curvature", [(25.0, 20.0), (150.0, 10.0)])
+def test_extrapolate_with_curvature_exact_for_a_surface_at_constant_acceleration(
+        cutoff, curvature):
+    """x_e = x_e0 + v t + a t^2 / 2, k_e = k_e': u = -k_e x_e(t - tau_c) is a parabola. The
+    dirty derivative settles to u' - (1/w_u - T/2) u'' (the discrete filter's lag, exact
+    on a parabola), so the first-order extrapolation misses exactly (tau_c (1/w_u - T/2) +
+    tau_c^2 / 2) u''; with the curvature term (u'' from a dirty derivative of udot and a
+    low-pass, both at w_2, which settle to u'' exactly) f_pred -> f(t)."""
+    k, n, v, acc = 20, 8000, 0.01, 0.3  # [m/s], [m/s^2]: u'' = -k_e acc = -15 kN/s^2
+    t = np.arange(n) * T
+    xe = 0.0375 + v * t + 0.5 * acc * t * t
+    x = xe + 5e-4 + 2e-4 * np.sin(2 * math.pi * 25 * t)
+    f = KE * (x - xe)
+    out = _run(k, "extrapolate", x, f, cutoff=cutoff, curvature=curvature)
+    # slowest transient: n e^{-w_2 T n}, w_2 T = 0.0126 at 20 Hz: < 1e-9 N after 5000
+    np.testing.assert_allclose(out[6000:], f[6000:], rtol=0, atol=1e-7)
+    plain = _run(k, "extrapolate", x, f, cutoff=cutoff)
+    tau, wu = k * T, 2.0 * math.pi * cutoff
+    miss = (tau * (1.0 / wu - 0.5 * T) + 0.5 * tau * tau) * (-KE * acc)  # [N]
+    np.testing.assert_allclose(plain[6000:] - f[6000:], -miss, rtol=1e-6)
+    assert abs(miss) > 0.05  # the term matters: 0.13 N at 25 Hz, 0.06 N at 150 Hz
+
+
+def test_curvature_term_high_frequency_gain():
+    """Sensor noise passes f_pred with the gain 1 + tau_c w_u above w_u (the first-order
+    term); the curvature term adds almost nothing there (its low-pass at w_2). At the
+    Nyquist frequency (f_meas alternating +-1 N about 50 N) the dirty derivative's gain is
+    w_u (1 - z^-1) / (1 - (1 - w_u T) z^-1) at z = -1, 2 w_u / (2 - w_u T): f_pred alternates
+    by 1 + tau_c 2 w_u / (2 - w_u T) = 1.32 N at 25 Hz, and by < 1 % more with the term."""
+    k, n = 20, 20000
+    x = np.full(n, 0.0385)
+    f = KE * (x - 0.0375) + np.where(np.arange(n) % 2, 1.0, -1.0)  # 50 N +- 1 N
+    a = _run(k, "extrapolate", x, f, cutoff=25.0)
+    b = _run(k, "extrapolate", x, f, cutoff=25.0, curvature=20.0)
+    amp_a = 0.5 * np.ptp(a[-2000:] - 50.0)
+    amp_b = 0.5 * np.ptp(b[-2000:] - 50.0)
+    wuT = 2.0 * math.pi * 25.0 * T
+    # the dirty derivative at z = -1: w_u (1 - z^-1) / (1 - (1 - w_u T) z^-1) = 2 w_u / (2 - w_u T)
+    np.testing.assert_allclose(amp_a, 1.0 + k * T * 2.0 * (2.0 * math.pi * 25.0) / (2.0 - wuT),
+                               rtol=1e-9)
+    assert abs(amp_b - amp_a) < 0.01 * amp_a  # the curvature term: < 1 % at Nyquist
+
+
 def _raw(name="finger_case1_lownoise.toml"):
     return tomllib.loads((CONFIGS / name).read_text())
 
@@ -184,6 +229,9 @@ def test_config_values():
                                                                         100.0)
     cc = _load({"delay": 1e-3, "model": "fat", "cutoff": 50.0}).controller
     assert (cc.delay_compensation, cc.delay_model, cc.delay_cutoff) == (1e-3, "fat", 50.0)
+    assert cc.delay_curvature == 0.0
+    cc = _load({"delay": 2e-3, "cutoff": 25.0, "curvature": 20.0}).controller
+    assert (cc.delay_cutoff, cc.delay_curvature) == (25.0, 20.0)
 
 
 @pytest.mark.parametrize("comp,msg", [
@@ -194,6 +242,8 @@ def test_config_values():
     ("2 ms", "expected the compensated sensor delay"),
     ({"delay": 2e-3, "model": "smith"}, "controller.delay_compensation.model"),
     ({"model": "fat"}, "delay"),
+    ({"delay": 2e-3, "model": "fat", "curvature": 20.0}, "the \"extrapolate\" model only"),
+    ({"delay": 2e-3, "curvature": -1.0}, "controller.delay_compensation.curvature"),
 ])
 def test_config_errors_are_one_line(comp, msg):
     with pytest.raises(ConfigError) as e:
@@ -235,7 +285,8 @@ def test_key_absent_or_zero_is_the_run_of_before():
 
 @needs_numba
 @pytest.mark.parametrize("comp", [2e-3, {"delay": 2e-3, "model": "fat"},
-                                  {"delay": 1e-3, "model": "stiffness"}])
+                                  {"delay": 1e-3, "model": "stiffness"},
+                                  {"delay": 2e-3, "cutoff": 25.0, "curvature": 20.0}])
 def test_compiled_equals_plain_python(comp):
     exp = _short(comp, delay=2e-3, noise_std=0.1, seed=2)
     a = CompiledRun(exp, **_quiet()).run()
@@ -247,8 +298,8 @@ def test_compiled_equals_plain_python(comp):
 @pytest.mark.slow
 def test_shipped_delay_config_meets_the_target():
     """configs/finger_case1_delay2ms.toml (issue 9 item 6, the 2 ms sensor delay): max force
-    error <= 0.1 N over [0.5, 1] s, no contact loss, y RMS <= 0.5 mm (measured 0.0874 N);
-    the same run without the compensation misses it (measured 0.171 N)."""
+    error <= 0.1 N over [0.5, 1] s, no contact loss, y RMS <= 0.5 mm (measured 0.0397 N,
+    0.003 mm); the same run without the compensation misses it (measured 0.171 N)."""
     from fatimp_nd.results import compute_metrics
     from fatimp_nd.sim import simulate
 
@@ -262,6 +313,28 @@ def test_shipped_delay_config_meets_the_target():
     raw["controller"]["delay_compensation"] = 0.0
     m0 = compute_metrics(simulate(config.from_dict(raw, source=CONFIGS / name)), 0.5)
     assert m0["x"]["force_max_error"] > 0.15
+
+
+@pytest.mark.slow
+def test_shipped_delay_config_meets_the_target_under_sensor_noise():
+    """finger_case1_delay2ms.toml with white sensor noise sigma 0.2 N (seed 1, the item-6
+    condition): max force error <= 0.1 N, no loss, y RMS <= 0.5 mm (measured 0.0594 N;
+    seeds 2-5: 0.058-0.067 N); without the curvature term at the former cutoff 150 Hz it
+    misses it (measured 0.114 N): the first-order extrapolation's high-frequency gain
+    1 + tau_c w_u (2.9 there, 1.3 at 25 Hz) and its lag (docs/results.md)."""
+    from fatimp_nd.results import compute_metrics
+    from fatimp_nd.sim import simulate
+
+    name = "finger_case1_delay2ms.toml"
+    raw = _raw(name)
+    raw["sensor"] = {**raw["sensor"], "noise_std": 0.2, "seed": 1}
+    m = compute_metrics(simulate(config.from_dict(raw, source=CONFIGS / name)), 0.5)
+    assert m["failure"] is None
+    assert m["x"]["force_max_error"] <= 0.1 and m["x"]["contact_losses"] == 0
+    assert m["y"]["position_rms_error"] <= 0.5e-3
+    raw["controller"]["delay_compensation"] = {"delay": 2e-3, "cutoff": 150.0}
+    m0 = compute_metrics(simulate(config.from_dict(raw, source=CONFIGS / name)), 0.5)
+    assert m0["x"]["force_max_error"] > 0.105
 
 
 @pytest.mark.slow
