@@ -25,6 +25,11 @@ the window with its dirty derivative (cutoff DCWC),
 
 exact for k_e = k_e' and a surface moving linearly over the window; with k_e != k_e'
 the error is (k_e - k_e') times x's departure from a straight line over the window.
+With the curvature term (SC DCWC2 = w_2 > 0) it adds c_q u''_hat, c_q = tau_c (1/w_u -
+T/2) + tau_c^2 / 2 [s^2] (the discrete dirty derivative settles to u' - (1/w_u - T/2) u''
+on a parabola), u''_hat a dirty derivative of udot at w_2 and a low-pass at w_2: exact for
+a surface at constant acceleration, and the cutoff w_u can then be low (the noise's gain
+1 + tau_c w_u) without the first-order form's lag (docs/derivation.md).
 While the delayed force is zero (a contact loss seen late, or the first tau_c after the
 contact start) the delayed pair does not see the surface and no model predicts:
 f_pred = f_meas (a held surface would assume it where it was last seen or where the robot
@@ -36,11 +41,13 @@ the sensor would read).
 
 Blocks: DCRING (nf x (DC_K + 1), a row per axis) the ring of k_e' (x - x_e') [N] over
 the last DC_K control periods; DCORR (nf) the correction f_pred - f_meas [N]; DCROT (2 h)
-cos(k w tau_c), then sin(k w tau_c), k = 1..h; DCUF (nf) the low-pass state of u [N];
+cos(k w tau_c), then sin(k w tau_c), k = 1..h; DCUF (3 nf) the low-pass states of u [N],
+then of udot [N/s] and of u'' [N/s^2] (the curvature term's two);
 int block DCON (nf): 0 before the axis' contact start, 1 its ring is filled, 2 no
 contact seen by the late sensor since the last step. Scalars: DCOMP
 (on), DC_K (tau_c in control periods, >= 1), DC_HEAD (ring head), DC_MODE (0 ``"fat"``,
-1 ``"stiffness"``, 2 ``"extrapolate"``); SC: DCWC the cutoff of udot [rad/s].
+1 ``"stiffness"``, 2 ``"extrapolate"``); SC: DCWC the cutoff of udot [rad/s], DCWC2 the
+curvature term's cutoff [rad/s] (0: off, the term's arithmetic skipped).
 """
 
 from . import slots as s

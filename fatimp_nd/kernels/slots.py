@@ -71,7 +71,8 @@ WBLOCKS += ("ZINT", "KI", "ZILIM", "ZIW")
 # kernels.delay). DCOMP = 1 when on; DC_K tau_c in control periods; DC_HEAD the ring head;
 # DC_MODE 0 "fat", 1 "stiffness", 2 "extrapolate"; DCRING (nf * (DC_K + 1)) the ring of
 # k_e' (x - x_e') [N]; DCORR (nf) f_pred - f_meas [N]; DCROT (2 h) cos, sin (k w tau_c);
-# DCUF (nf) the "extrapolate" low-pass state of u [N]; int block DCON (nf): 0, 1 ring
+# DCUF (3 nf) the "extrapolate" low-pass states of u, udot, u'' (the last two: the
+# curvature term, SC DCWC2 > 0); int block DCON (nf): 0, 1 ring
 # filled, 2 no contact seen by the late sensor
 SCALARS += ("DCOMP", "DC_K", "DC_HEAD", "DC_MODE")
 IBLOCKS += ("DCON",)
