@@ -303,7 +303,7 @@ class TaskController:
             lay.set("DC_MODE", ("fat", "stiffness", "extrapolate").index(self.law.delay_model))
             lay.sc("DCWC", 2.0 * math.pi * self.law.delay_cutoff)  # [rad/s]
             lay.sc("DCWC2", 2.0 * math.pi * self.law.delay_curvature)  # [rad/s], 0: off
-            lay.block("DCUF", 3 * nf)  # (3 nf,): the low-pass states of u [N], udot [N/s], u'' [N/s^2]
+            lay.block("DCUF", 3 * nf)  # (3 nf,): low-pass states of u [N], udot, u''
             lay.block("DCRING", nf * (kdc + 1))  # (nf, kdc + 1) [N]
             lay.block("DCORR", nf)  # (nf,) [N]
             lay.iblock("DCON", np.zeros(nf, dtype=np.int64))
