@@ -4,6 +4,7 @@
                                     [--set KEY=VALUE ...]
     python benchmarks/robustness.py scenarios [--check]
     python benchmarks/robustness.py margins [--out DIR] [--jobs N]
+    python benchmarks/robustness.py noise-model CONFIG [--set KEY=VALUE ...] [--lam KG]
 
 ``shipped``: every config (default ``configs/*.toml``) nominal and under each condition of
 :data:`CONDITIONS` (one at a time), its own controller; one JSON line per run with the
@@ -13,6 +14,14 @@ path and orientation RMS errors, and whether the config's target holds (:func:`t
 ``scenarios``: writes ``configs/scenarios/robust/<base>__<condition>.toml`` for the bases of
 :data:`SCENARIO_BASES` (the base's text with the condition's keys set); ``--check`` only
 compares (exit 1 if a file differs or is missing). ``fatimp compare`` runs over them.
+
+``shipped --conditions`` also takes :data:`EXTRA_CONDITIONS` (the 2 ms delay with its
+compensation, the noise on seeds 2-5).
+
+``noise-model``: the single-force-axis linear model of the sensor-noise path
+(docs/results.md, "A Panda wipe for every item-6 condition"): the noise-to-true-force
+transfer G(s), its peak and the predicted RMS of the noise-induced force error for white
+noise sigma = 0.2 N per control period.
 
 ``margins``: for each finger case and controller (fat model-based, fat robust law, impedance,
 jung, seraji_direct, lee_buss), the sensor-delay sweep of :data:`DELAYS`, the noise sweep of
@@ -77,6 +86,26 @@ CONDITIONS: dict[str, Callable[[dict], dict]] = {
     "delay_2ms": lambda r: _merge(r, "sensor", {"delay": 2e-3}),
     "filter_500Hz": _filter,
     "rate_1kHz": _rate,
+}
+
+def _delay_compensated(raw: dict) -> dict:
+    """The 2 ms sensor delay with the config's own compensation, or tau_c = 2 ms (the
+    delay, ``model = "extrapolate"``, cutoff 100 Hz: the key's defaults) if it has none."""
+    raw = _merge(raw, "sensor", {"delay": 2e-3})
+    if not raw.get("controller", {}).get("delay_compensation"):
+        raw = _merge(raw, "controller", {"delay_compensation": 2e-3})
+    return raw
+
+
+def _noise_seed(seed: int) -> Callable[[dict], dict]:
+    return lambda raw: _merge(raw, "sensor", {"noise_std": 0.2, "seed": seed})
+
+
+#: further conditions for ``shipped --conditions`` only (not in the default list, not in
+#: the scenario library): the delay with its compensation, the noise on other seeds
+EXTRA_CONDITIONS: dict[str, Callable[[dict], dict]] = {
+    "delay_2ms_comp": _delay_compensated,
+    **{f"noise_0.2N_s{k}": _noise_seed(k) for k in range(2, 6)},
 }
 
 #: TOML text of each condition, appended to / replaced in a base's text (scenario files)
@@ -177,11 +206,17 @@ def _set(raw: dict, items: list[str]) -> dict:
 
 def shipped(paths: list[Path], conditions: list[str], jobs: int,
             sets: list[str] | None = None) -> int:
+    known = {**CONDITIONS, **EXTRA_CONDITIONS}
+    for c in conditions:
+        if c not in known:
+            print(f"robustness: unknown condition {c!r}; one of {', '.join(known)}",
+                  file=sys.stderr)
+            return 2
     work = []
     for p in paths:
         raw = _set(tomllib.loads(p.read_text()), sets or [])
         for c in ["nominal", *conditions]:
-            work.append((p.stem, c, raw if c == "nominal" else CONDITIONS[c](raw), str(p)))
+            work.append((p.stem, c, raw if c == "nominal" else known[c](raw), str(p)))
     for r in _pool(work, jobs):
         print(json.dumps(r), flush=True)
     return 0
@@ -248,6 +283,62 @@ def scenarios(check: bool) -> int:
             bad += 1
     print(f"{len(want)} scenario files {'checked' if check else 'written'}; {bad} differ")
     return 1 if bad else 0
+
+
+# ---- the noise path, linear model -------------------------------------------------------
+
+def _mean(v) -> float:
+    """A profile's mean: a number, or a sine's offset."""
+    return float(v["offset"]) if isinstance(v, dict) else float(v)
+
+
+def noise_model(raw: dict, lam: float, sigma: float = 0.2) -> dict:
+    """One force axis in contact, linearised (docs/results.md, "A Panda wipe for every
+    item-6 condition"): the inner law cancels the robot exactly, so (Lambda s + K) Z = d,
+    d = F_e - f_e (n when F_e is measured, -df when it is f_d); the contact target gives
+    b_d Z = (b_d s + k_d) df / k_e + (k_f + c K_F(s)) e_m, e_m = df + n, where the FAT bank's
+    map from e_f to b_d gdot_hat + k_d g_hat is LTI, -c k_e' K_F(s) with K_F(s) = 1/s +
+    sum_k s / (s^2 + (k w)^2) (kernel Z(t).Z(tau)), c = (b_d^2 (q_kxd + q_kdd + q_kxx)
+    + k_d^2 (q_kx + q_kd)) / k_e'; the filtered derivative in xddot_r adds
+    Lambda (k_f / b_d)(1 - H(s)) s e_m to d. Returns c, gamma = c k_e / b_d [1/s^2], the FAT
+    loop (b_d / k_e) s^2 + (k_d / k_e + k_f) s + c Z.Z: omega_n [rad/s] and zeta, the peak of
+    |G| = |df / n| and its frequency [Hz], and the RMS [N] of df for white n of sigma per
+    control period T (variance sigma^2 T 2 int_0^(1/2T) |G|^2 df)."""
+    import numpy as np
+
+    ax = next(a for a in raw["axes"].values() if a.get("control") == "force")
+    con, env = ax["contact"], ax.get("environment", {})
+    b, k, kf, kep = (float(con[x]) for x in ("b_d", "k_d", "k_f", "ke_estimate"))
+    ke = _mean(env.get("stiffness", kep))
+    fat, ctl = raw.get("fat", {}), raw["controller"]
+    q = fat["rates"]
+    h = (int(fat.get("terms", 11)) - 1) // 2
+    wb = 2 * math.pi / float(fat.get("period", 1.4))
+    names = list(raw["task"]["axes"])
+    iz = next(i for i, n in enumerate(names) if raw["axes"].get(n, {}).get("control") == "force")
+    K = ctl["K"][iz] if isinstance(ctl["K"], list) else float(ctl["K"])
+    T = float(raw["simulation"].get("control_dt", raw["simulation"]["dt"]))
+    wf = 2 * math.pi * float(ctl.get("force_derivative_cutoff", 300.0))
+    c = (b * b * (q["kxd"] + q["kdd"] + q["kxx"]) + k * k * (q["kx"] + q["kd"])) / kep
+    df = 0.5 / T / 100000
+    f = (np.arange(100000) + 0.5) * df  # [Hz] midpoints, off the basis harmonics
+    s = 2j * math.pi * f
+    kF = 1.0 / s + sum(s / (s * s + (j * wb) ** 2) for j in range(1, h + 1))
+    P, C, R = (b * s + k) / ke, kf + c * kF, b / (lam * s + K)
+    M = 0.0
+    if ctl.get("xddot_r", "filtered") == "filtered":
+        M = R * lam * kf / b * (1 - wf / (s + wf)) * s
+    if ctl.get("force_feedforward", "measured") == "measured":
+        G = (R - C + M) / (P + C - M)
+    else:
+        G = (M - C) / (P + C + R - M)
+    g2 = np.abs(G) ** 2
+    i = int(np.argmax(np.abs(G)))
+    a2, a1, a0 = b / ke, k / ke + kf, c * (1 + h)
+    return {"c": c, "gamma": c * ke / b, "omega_n": math.sqrt(a0 / a2),
+            "zeta": a1 / (2 * math.sqrt(a0 * a2)), "peak": float(np.abs(G[i])),
+            "peak_hz": float(f[i]), "rms": sigma * math.sqrt(T * 2 * g2.sum() * df),
+            "contact_rate": (k + kf * kep) / b, "terms": 2 * h + 1}
 
 
 # ---- margins ----------------------------------------------------------------------------
@@ -397,7 +488,16 @@ def main(argv=None) -> int:
     a3.add_argument("--out", type=Path, default=ROOT / "runs" / "robust_margins")
     a3.add_argument("--jobs", type=int, default=1)
     a3.add_argument("--table-only", action="store_true", help="re-read margins.jsonl")
+    a4 = sub.add_parser("noise-model")
+    a4.add_argument("config", type=Path)
+    a4.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    a4.add_argument("--lam", type=float, default=5.0,
+                    help="Lambda [kg] of the force axis (Panda at q0: ~5)")
     a = ap.parse_args(argv)
+    if a.cmd == "noise-model":
+        m = noise_model(_set(tomllib.loads(a.config.read_text()), a.set), a.lam)
+        print(json.dumps({k: round(v, 4) for k, v in m.items()}))
+        return 0
     if a.cmd == "shipped":
         return shipped(a.configs or sorted(CONFIGS.glob("*.toml")), a.conditions, a.jobs,
                        a.set)
