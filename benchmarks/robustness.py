@@ -334,11 +334,32 @@ def noise_model(raw: dict, lam: float, sigma: float = 0.2) -> dict:
         G = (M - C) / (P + C + R - M)
     g2 = np.abs(G) ** 2
     i = int(np.argmax(np.abs(G)))
+    # the closed-loop modes: zeros of s prod(s^2 + (k w)^2) (b_d s + k_d + k_f k_e + c k_e
+    # K_F(s)) / k_e, the force error's poles; the slow ones lie between the harmonics
+    P_ = np.polynomial.polynomial
+    res = [np.array([(j * wb) ** 2, 0.0, 1.0]) for j in range(1, h + 1)]
+    prod = np.array([1.0])
+    for r in res:
+        prod = P_.polymul(prod, r)
+    poly = P_.polymul(P_.polymul([0.0, 1.0], prod), [k / ke + kf, b / ke])
+    kpoly = prod.copy()
+    for j in range(h):
+        other = np.array([0.0, 0.0, 1.0])
+        for m, r in enumerate(res):
+            if m != j:
+                other = P_.polymul(other, r)
+        kpoly = P_.polyadd(kpoly, other)
+    modes = sorted((z for z in P_.polyroots(P_.polyadd(poly, c * kpoly)) if z.imag >= 0),
+                   key=lambda z: z.imag)
     a2, a1, a0 = b / ke, k / ke + kf, c * (1 + h)
     return {"c": c, "gamma": c * ke / b, "omega_n": math.sqrt(a0 / a2),
             "zeta": a1 / (2 * math.sqrt(a0 * a2)), "peak": float(np.abs(G[i])),
             "peak_hz": float(f[i]), "rms": sigma * math.sqrt(T * 2 * g2.sum() * df),
-            "contact_rate": (k + kf * kep) / b, "terms": 2 * h + 1}
+            "contact_rate": (k + kf * kep) / b, "terms": 2 * h + 1,
+            "slow_modes_hz": [round(float(z.imag) / (2 * math.pi), 3) for z in modes
+                              if 0.0 < z.imag < (h + 0.5) * wb],
+            "slow_decay": max((-float(z.real) for z in modes if 0.0 < z.imag < (h + 0.5) * wb),
+                              default=0.0)}
 
 
 # ---- margins ----------------------------------------------------------------------------
@@ -496,7 +517,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.cmd == "noise-model":
         m = noise_model(_set(tomllib.loads(a.config.read_text()), a.set), a.lam)
-        print(json.dumps({k: round(v, 4) for k, v in m.items()}))
+        print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in m.items()}))
         return 0
     if a.cmd == "shipped":
         return shipped(a.configs or sorted(CONFIGS.glob("*.toml")), a.conditions, a.jobs,
