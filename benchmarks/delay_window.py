@@ -82,7 +82,16 @@ def noise_gain(p: Path, raw: dict) -> int:
     """e_n = (f - f_d) with sigma 0.2 N sensor noise minus without: RMS, max, band shares."""
     t, e0, exp = _force_error(p, raw)
     t1, e1, _ = _force_error(p, robustness._set(raw, ["sensor.noise_std=0.2", "sensor.seed=1"]))
+    if t1.size != t.size:  # one run stopped early (diverged): compare what both have
+        n = min(t.size, t1.size)
+        print(f"{p.name}: the {'noisy' if t1.size < t.size else 'clean'} run stopped at "
+              f"t = {(t1 if t1.size < t.size else t)[n - 1]:.4g} s; comparing t <= "
+              f"{t[n - 1]:.4g} s only")
+        t, e0, e1 = t[:n], e0[:n], e1[:n]
     w = (t >= exp.metrics.window_start) & (t <= exp.metrics.window_end)
+    if not w.any():
+        print(f"{p.name}: no sample of the metrics window in both runs")
+        return 1
     d = e1 - e0  # (n,) [N]
     pw = np.abs(np.fft.rfft(d[w] * np.hanning(w.sum()))) ** 2
     fr = np.fft.rfftfreq(int(w.sum()), float(t[1] - t[0]))  # [Hz]
