@@ -694,8 +694,10 @@ def auto_gains(exp: Experiment, robot: RobotModel, q0: np.ndarray | None = None)
         # contact reference's first velocity, k_d |x_e' - x_d(t_c)| / b_d (eq. 1, e_f = 0)
         xd_c = a.desired_position.value(c.time) if a.desired_position is not None else 0.0
         dv = va + con.k_d * abs(con.xe_estimate - xd_c) / con.b_d
-        f_ref = max(abs(fdes.value(t)) for t in
-                    np.linspace(c.time, exp.simulation.duration, 200))
+        # the profile at 200 times in one kernel call (eval_many row i is eval(t_i) bit for
+        # bit), the largest |value| by Python's max as before
+        f_ref = max(abs(float(f)) for f in
+                    fdes.eval_many(np.linspace(c.time, exp.simulation.duration, 200))[:, 0])
         t_push = 1.875 * m_held * dv / f_ref if f_ref > 0 else 0.0
         blend[a.name] = (t_mode, t_build, t_push)
     return AutoGains(q0, Lam, m_eff, coupling, omega, K, K_diag, omega, omega * omega / 4.0,

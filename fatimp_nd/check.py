@@ -504,8 +504,12 @@ def characteristic_length(robot, q0: np.ndarray, frame: str) -> float:
     return max(float(np.linalg.norm(p)), 0.1)
 
 
-#: the planned path's arrays, in the order :func:`planned_path` returns them
-_PATH_ARRAYS = ("times", "Q", "V", "ratio", "X")
+#: the planned path's arrays, in the order :func:`planned_path` returns them, and the
+#: task Jacobians along it (:func:`path_findings` reads them), stored in the cache too
+_PATH_ARRAYS = ("times", "Q", "V", "ratio", "X", "J")
+#: planned paths kept in this process (by :func:`path_cache_key`; the oldest dropped)
+PATH_MEMO_ENTRIES = 32
+_PATH_MEMO: dict[tuple[str, str], tuple[np.ndarray, ...]] = {}
 #: files kept in the planned-path cache (the oldest beyond this are removed)
 PATH_CACHE_FILES = 256
 #: fields of the config's dataclasses the planned path does not read (left out of its
@@ -581,21 +585,46 @@ def planned_path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
     stored exactly, so a hit returns what :func:`_planned_path` computes, bit for bit);
     ``FATIMP_PATH_CACHE=0`` turns the cache off, an unwritable directory skips it.
     """
+    return _path(exp, parts, n)[:5]
+
+
+def _path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES) -> tuple[np.ndarray, ...]:
+    """:func:`planned_path`'s arrays and the task Jacobians along it, J (n, m, nv) at each
+    sample's q (row k is ``ts.J`` after ``ts.update_kinematics(Q[k], 0)`` on the resolved
+    task space whose kinematics were first made at q0). Copies of what this process
+    computed or read before for the same :func:`path_cache_key` (at most
+    :data:`PATH_MEMO_ENTRIES` paths), else from the disk cache, else computed.
+    """
     if os.environ.get("FATIMP_PATH_CACHE", "1") == "0":
-        return _planned_path(exp, parts, n)
+        return _planned_path_j(exp, parts, n)
     key = path_cache_key(exp, parts, n)
     d = path_cache_dir()
+    memo = (str(d), key)  # the memo fronts one cache directory
+    hit = _PATH_MEMO.get(memo)
+    if hit is not None:
+        return tuple(a.copy() for a in hit)
+    out = _path_from_disk(exp, parts, n, d, key)
+    if len(_PATH_MEMO) >= PATH_MEMO_ENTRIES:
+        del _PATH_MEMO[next(iter(_PATH_MEMO))]
+    _PATH_MEMO[memo] = tuple(a.copy() for a in out)
+    return out
+
+
+def _path_from_disk(exp: Experiment, parts: Parts, n: int, d: Path, key: str
+                    ) -> tuple[np.ndarray, ...]:
+    """:func:`_path` through the disk cache in ``d`` (read, or computed and written)."""
     f = d / f"{key}.npz"
     nq, nv, m = parts.robot.nq, parts.robot.nv, len(exp.task.axes)
-    shapes = {"times": (n,), "Q": (n, nq), "V": (n, nv), "ratio": (n,), "X": (n, m)}
+    shapes = {"times": (n,), "Q": (n, nq), "V": (n, nv), "ratio": (n,), "X": (n, m),
+              "J": (n, m, nv)}
     try:
         with np.load(f, allow_pickle=False) as z:
             out = tuple(np.array(z[k], dtype=np.float64) for k in _PATH_ARRAYS)
         if all(a.shape == shapes[k] for k, a in zip(_PATH_ARRAYS, out, strict=True)):
             return out
-    except Exception:  # noqa: BLE001 - absent, unreadable or damaged: compute it again
+    except Exception:  # noqa: BLE001 - absent, unreadable, damaged or older: compute it
         pass
-    out = _planned_path(exp, parts, n)
+    out = _planned_path_j(exp, parts, n)
     try:
         d.mkdir(parents=True, exist_ok=True)
         tmp = d / f".{key}.{os.getpid()}.tmp.npz"
@@ -611,6 +640,11 @@ def planned_path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
 
 def _planned_path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
     """:func:`planned_path` computed (no cache)."""
+    return _planned_path_j(exp, parts, n)[:5]
+
+
+def _planned_path_j(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
+    """:func:`_path` computed (no cache): :func:`planned_path`'s arrays and J (n, m, nv)."""
     from .build import resolve_auto, start_relative
 
     robot = parts.robot
@@ -668,7 +702,7 @@ def _planned_path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
     ok = sv[:, 0] > 0
     ratio[ok] = sv[ok, -1] / sv[ok, 0]
     V[:] = np.matmul(np.linalg.pinv(JS, rcond=1e-6), XDT[:, :, None])[:, :, 0]
-    return times, Q, V, ratio, X
+    return times, Q, V, ratio, X, JS
 
 
 def path_findings(exp: Experiment, parts: Parts) -> list[Finding]:
@@ -682,7 +716,7 @@ def path_findings(exp: Experiment, parts: Parts) -> list[Finding]:
     robot = parts.robot
     m = robot.model
     data = m.createData()
-    times, Q, V, ratio, _ = planned_path(exp, parts)
+    times, Q, V, ratio, _, JS = _path(exp, parts)
     rexp = resolve_auto(start_relative(exp, robot, parts.q0), robot, parts.q0)
     ts = task_space(rexp, robot)
     axes = rexp.task.axes
@@ -692,20 +726,36 @@ def path_findings(exp: Experiment, parts: Parts) -> list[Finding]:
     vlim = np.where(vlim > 0, vlim, np.inf)
     names = [m.names[j.id] for j in list(m.joints)[1:] for _ in range(j.nv)]
     out: list[Finding] = []
+    # the desired forces (n, m) at the samples: eval_many row k is eval(times[k]) bit for bit
+    FD = np.zeros((times.size, len(axes)))
+    for i, a in enumerate(axes):
+        if a.is_force:
+            fd = a.desired_force
+            assert fd is not None  # a force axis has one (config)
+            on = times >= tc
+            FD[on, i] = fd.eval_many(times[on])[:, 0]
+    # J at Q[k] is the path's own JS[k] (the same task space, first updated at q0, then at
+    # Q[k]: the same numbers); with rotation axes whose reference rotation is taken from
+    # the first update, only when that update is at q0 here too (Q[0] = q0)
+    own_j = not ts.has_rotation or ts.R_ref is not None or np.array_equal(Q[0], parts.q0)
+    TAU = np.empty((times.size, robot.nv))  # (n, nv) gravity + J^T f_d per sample
+    for k in range(times.size):
+        if own_j:
+            J = JS[k]
+        else:
+            ts.update_kinematics(Q[k], np.zeros(robot.nv))
+            J = ts.J
+        TAU[k] = pin.computeGeneralizedGravity(m, data, Q[k]) + J.T @ FD[k]
+    # the worst sample: per row its first largest ratio; the first row whose ratio is the
+    # largest above 0 (a NaN row never wins), as the per-sample loop found it
+    R = np.abs(TAU) / eff[None, :]
+    jr = np.argmax(R, axis=1)  # (n,)
+    rr = R[np.arange(times.size), jr]
+    ok = rr > 0.0
     worst_t = (0.0, 0, 0.0)  # (ratio, joint, time)
-    for k, t in enumerate(times):
-        ts.update_kinematics(Q[k], np.zeros(robot.nv))
-        F = np.zeros(len(axes))
-        for i, a in enumerate(axes):
-            if a.is_force and t >= tc:
-                fd = a.desired_force
-                assert fd is not None  # a force axis has one (config)
-                F[i] = fd.value(float(t))
-        tau = pin.computeGeneralizedGravity(m, data, Q[k]) + ts.J.T @ F
-        r = np.abs(tau) / eff
-        j = int(np.argmax(r))
-        if r[j] > worst_t[0]:
-            worst_t = (float(r[j]), j, float(t))
+    if ok.any():
+        k = int(np.argmax(np.where(ok, rr, -np.inf)))
+        worst_t = (float(rr[k]), int(jr[k]), float(times[k]))
     if worst_t[0] >= 0.8:
         r, j, t = worst_t
         force = [a.name for a in axes if a.is_force]

@@ -13,6 +13,7 @@ positions [m] (errors [mm]), angles [rad] (errors [mrad]).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -92,11 +93,108 @@ def save(fig: Figure, stem: Path, formats: Sequence[str] = ("png",),
         path = Path(stem).parent / f"{Path(stem).name}.{fmt}"
 
         def write(p: str, fmt: str = fmt) -> None:
-            fig.savefig(p, dpi=dpi, format=fmt, metadata=_metadata(fmt))
+            if fmt != "png":
+                fig.savefig(p, dpi=dpi, format=fmt, metadata=_metadata(fmt))
+                return
+            with decimated(fig, dpi):
+                if not write_png(fig, p, dpi):
+                    fig.savefig(p, dpi=dpi, format=fmt, metadata=_metadata(fmt))
 
         atomic_write(path, write, suffix="." + fmt)
         out.append(path)
     return out
+
+
+def envelope(y: Any, bins: int) -> np.ndarray:
+    """Indices (sorted, unique) of a min/max envelope of y (n,) in ``bins`` runs of
+    consecutive samples: per run its first and last sample, its smallest and its largest
+    (first occurrence), and every non-finite sample (a gap in the line stays a gap). All
+    of y's indices when n <= 4 bins. Drawn at one run per pixel column, the line covers
+    the same vertical extent in every column as the full one; y's extrema are kept
+    exactly (``tests/test_overhead.py``).
+    """
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    if bins < 1 or n <= 4 * bins:
+        return np.arange(n)
+    starts = np.linspace(0, n, bins + 1).astype(np.int64)[:-1]  # (bins,) run starts
+    run = np.repeat(np.arange(bins), np.diff(np.append(starts, n)))  # (n,) run of sample
+    bad = ~np.isfinite(y)
+    lo = np.where(bad, np.inf, y)
+    hi = np.where(bad, -np.inf, y)
+
+    def first(hit: np.ndarray) -> np.ndarray:
+        i = np.flatnonzero(hit)
+        return i[np.r_[True, run[i][1:] != run[i][:-1]]]
+
+    i_lo = first(lo == np.minimum.reduceat(lo, starts)[run])
+    i_hi = first(hi == np.maximum.reduceat(hi, starts)[run])
+    return np.unique(np.concatenate([starts, np.append(starts[1:], n) - 1, i_lo, i_hi,
+                                     np.flatnonzero(bad)]))
+
+
+@contextmanager
+def decimated(fig: Figure, dpi: float) -> Iterator[None]:
+    """Within the block, every line of ``fig`` over time (x increasing) with more than 4
+    samples per pixel column of the figure at ``dpi`` holds its :func:`envelope` at one
+    run per column (at most 4 points per column); the full data are set back after.
+
+    For raster output only: Agg draws a line's samples inside one pixel column as one
+    vertical stroke, so the envelope draws the same extent; what changes is antialiasing
+    at the strokes' ends (docs/performance.md, "per-run overhead, part 2", counts the
+    pixels). Lines whose x is not increasing (a path in a plane) are left whole.
+    """
+    bins = int(math.ceil(fig.get_figwidth() * dpi))
+    full = []
+    for ax in fig.axes:
+        for ln in ax.get_lines():
+            x, y = (np.asarray(a) for a in ln.get_data(orig=True))
+            if x.ndim != 1 or x.size <= 4 * bins or x.shape != y.shape:
+                continue
+            if x.dtype.kind not in "fiu" or not bool(np.all(np.diff(x) > 0)):
+                continue
+            k = envelope(y, bins)
+            full.append((ln, x, y))
+            ln.set_data(x[k], y[k])
+    try:
+        yield
+    finally:
+        for ln, x, y in full:
+            ln.set_data(x, y)
+
+
+def write_png(fig: Figure, target: Any, dpi: float = DEFAULT_DPI) -> bool:
+    """``fig`` as PNG into ``target`` (a path or a binary file) in one drawing pass; returns
+    False (nothing written) where ``savefig`` would do more than this: a ``savefig.bbox``,
+    ``savefig.facecolor``, ``savefig.edgecolor`` or ``savefig.transparent`` rcParam set.
+
+    ``savefig`` of a figure with a layout engine draws it twice: a pass with rendering
+    disabled that runs the constrained layout, then the real draw with the layout engine
+    switched off. An Agg canvas's ``draw()`` runs the layout and the real draw in one pass
+    (``Figure.draw`` executes the layout engine first), with the same renderer at the same
+    dpi, and the PNG is then encoded exactly as ``savefig`` encodes it
+    (``matplotlib.image.imsave`` of the canvas' RGBA buffer, the same metadata): the file
+    is byte for byte the one ``savefig`` writes (``tests/test_overhead.py``), ~0.8x the
+    time (docs/performance.md, "per-run overhead, part 2").
+    """
+    import matplotlib
+    from matplotlib import image
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    rc = matplotlib.rcParams
+    if (rc["savefig.bbox"] not in (None, "standard") or rc["savefig.transparent"]
+            or rc["savefig.facecolor"] != "auto" or rc["savefig.edgecolor"] != "auto"):
+        return False
+    canvas = FigureCanvasAgg(fig)  # becomes fig.canvas (what savefig switches to for png)
+    old = fig.dpi
+    fig.dpi = dpi
+    try:
+        canvas.draw()
+        image.imsave(target, canvas.buffer_rgba(), format="png", origin="upper", dpi=dpi,
+                     metadata=_metadata("png"))
+    finally:
+        fig.dpi = old
+    return True
 
 
 def _metadata(fmt: str) -> dict[str, Any]:

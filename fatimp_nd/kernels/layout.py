@@ -109,26 +109,17 @@ class Layout:
         for k, v in self._sc.items():
             sc[getattr(s, "S_" + k)] = v
         self._w["SC"] = sc
-        o = 0
-        for name in s.WBLOCKS:
-            self.off[name] = o
-            o += self.size(name) + 1
-        w = np.zeros(o)
+        off, ioff, n_w, iw0 = _plan(tuple((k, a.size) for k, a in self._w.items()),
+                                    tuple((k, a.size) for k, a in self._i.items()))
+        self.off, self.ioff = dict(off), dict(ioff)
+        w = np.zeros(n_w)
         for name, a in self._w.items():
-            w[self.off[name]:self.off[name] + a.size] = a
-        n_i = s.N_HEADER + sum(a.size + 1 for a in self._i.values()) + len(s.IBLOCKS)
-        iw = np.zeros(n_i, dtype=np.int64)
-        io = s.N_HEADER
-        for name in s.IBLOCKS:
-            self.ioff[name] = io
-            iw[getattr(s, "IO_" + name)] = io
-            ai = self._i.get(name)
-            if ai is not None:
-                iw[io:io + ai.size] = ai
-                io += ai.size
-            io += 1
-        for name in s.WBLOCKS:
-            iw[getattr(s, "O_" + name)] = self.off[name]
+            o = off[name]
+            w[o:o + a.size] = a
+        iw = iw0.copy()
+        for name, ai in self._i.items():
+            o = ioff[name]
+            iw[o:o + ai.size] = ai
         for name, v in self._scal.items():
             iw[getattr(s, name)] = v
         for name, a in self._ptr.items():
@@ -151,3 +142,46 @@ class Layout:
     def buffers(self) -> dict[str, np.ndarray]:
         """The external buffers by pointer name."""
         return dict(self._ptr)
+
+
+#: plans kept by :func:`_plan` (the distinct block-size sets of a process are few: one
+#: per kind of part and run shape; beyond this the oldest is dropped)
+PLAN_ENTRIES = 256
+_PLANS: dict[tuple, tuple[dict[str, int], dict[str, int], int, np.ndarray]] = {}
+
+
+def _plan(wsizes: tuple[tuple[str, int], ...], isizes: tuple[tuple[str, int], ...]
+          ) -> tuple[dict[str, int], dict[str, int], int, np.ndarray]:
+    """Where every block goes, from the declared blocks' sizes alone: the float blocks'
+    offsets in w (every block of :data:`slots.WBLOCKS` in order, each followed by one
+    guard slot), the int blocks' offsets in iw, the size of w, and iw's header holding
+    those offsets (the rest of iw zero). A pure function of its arguments, so memoised
+    by them (:data:`PLAN_ENTRIES`); callers get the plan's objects and must not change
+    them (:meth:`Layout.build` copies the dicts and iw).
+    """
+    key = (wsizes, isizes)
+    hit = _PLANS.get(key)
+    if hit is not None:
+        return hit
+    wsize, isize = dict(wsizes), dict(isizes)
+    off: dict[str, int] = {}
+    o = 0
+    for name in s.WBLOCKS:
+        off[name] = o
+        o += wsize.get(name, 0) + 1
+    n_i = s.N_HEADER + sum(n + 1 for n in isize.values()) + len(s.IBLOCKS)
+    iw = np.zeros(n_i, dtype=np.int64)
+    ioff: dict[str, int] = {}
+    io = s.N_HEADER
+    for name in s.IBLOCKS:
+        ioff[name] = io
+        iw[getattr(s, "IO_" + name)] = io
+        io += isize.get(name, 0) + 1
+    for name in s.WBLOCKS:
+        iw[getattr(s, "O_" + name)] = off[name]
+    plan = (off, ioff, o, iw)
+    if len(_PLANS) >= PLAN_ENTRIES:
+        del _PLANS[next(iter(_PLANS))]
+    _PLANS[key] = plan
+    return plan
+
