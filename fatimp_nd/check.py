@@ -705,27 +705,19 @@ def _planned_path_j(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES):
     return times, Q, V, ratio, X, JS
 
 
-def path_findings(exp: Experiment, parts: Parts) -> list[Finding]:
-    """Along the planned path (:func:`planned_path`): gravity plus the desired force
-    through J^T against the effort limits, joint speeds against the URDF velocity
-    limits, and ill-conditioned selected axes (the Jacobian with rotation rows scaled
-    by :func:`characteristic_length`).
+def _worst_effort(rexp: Experiment, parts: Parts, ts, times: np.ndarray, Q: np.ndarray,
+                  JS: np.ndarray) -> tuple[float, int, float]:
+    """The worst sample of the planned path for the effort limits: (max_j |g + J^T f_d|_j /
+    effort_j, that joint, that time) at the first sample where it is largest and above
+    0; (0, 0, 0) if none. ``rexp``: the resolved experiment, ``ts`` its task space (not yet
+    updated), ``times``, ``Q``, ``JS`` from :func:`_path`.
     """
-    from .build import resolve_auto, start_relative
-
     robot = parts.robot
     m = robot.model
     data = m.createData()
-    times, Q, V, ratio, _, JS = _path(exp, parts)
-    rexp = resolve_auto(start_relative(exp, robot, parts.q0), robot, parts.q0)
-    ts = task_space(rexp, robot)
     axes = rexp.task.axes
     tc = rexp.contact.time
     eff = np.asarray(parts.effort, dtype=float)
-    vlim = np.asarray(m.velocityLimit, dtype=float)
-    vlim = np.where(vlim > 0, vlim, np.inf)
-    names = [m.names[j.id] for j in list(m.joints)[1:] for _ in range(j.nv)]
-    out: list[Finding] = []
     # the desired forces (n, m) at the samples: eval_many row k is eval(times[k]) bit for bit
     FD = np.zeros((times.size, len(axes)))
     for i, a in enumerate(axes):
@@ -756,6 +748,29 @@ def path_findings(exp: Experiment, parts: Parts) -> list[Finding]:
     if ok.any():
         k = int(np.argmax(np.where(ok, rr, -np.inf)))
         worst_t = (float(rr[k]), int(jr[k]), float(times[k]))
+    return worst_t
+
+
+def path_findings(exp: Experiment, parts: Parts) -> list[Finding]:
+    """Along the planned path (:func:`planned_path`): gravity plus the desired force
+    through J^T against the effort limits, joint speeds against the URDF velocity
+    limits, and ill-conditioned selected axes (the Jacobian with rotation rows scaled
+    by :func:`characteristic_length`).
+    """
+    from .build import resolve_auto, start_relative
+
+    robot = parts.robot
+    m = robot.model
+    times, Q, V, ratio, _, JS = _path(exp, parts)
+    rexp = resolve_auto(start_relative(exp, robot, parts.q0), robot, parts.q0)
+    ts = task_space(rexp, robot)
+    axes = rexp.task.axes
+    eff = np.asarray(parts.effort, dtype=float)
+    vlim = np.asarray(m.velocityLimit, dtype=float)
+    vlim = np.where(vlim > 0, vlim, np.inf)
+    names = [m.names[j.id] for j in list(m.joints)[1:] for _ in range(j.nv)]
+    out: list[Finding] = []
+    worst_t = _worst_effort(rexp, parts, ts, times, Q, JS)
     if worst_t[0] >= 0.8:
         r, j, t = worst_t
         force = [a.name for a in axes if a.is_force]

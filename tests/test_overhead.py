@@ -6,8 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fatimp_nd import results
+from fatimp_nd import config, results
 from fatimp_nd.results import Trajectory
+
+from conftest import CONFIGS
 
 
 def _reference_csv(traj: Trajectory) -> str:
@@ -107,3 +109,295 @@ def test_a_urdf_is_parsed_once_per_process_and_every_load_gets_its_own_model(tmp
     robot_mod.clear_load_cache()
     RobotModel.from_urdf(src)
     assert len(parses) == 4
+
+
+# --------------------------------------------------------------- per-run overhead, part 2
+# (branch overhead4): memoised layouts and planned paths, the checks' reuse of the path's
+# Jacobians, PNG in one drawing pass, min/max envelopes of long lines
+
+def _reference_build(lay):
+    """Layout.build before the plan memo: every offset computed from the block list."""
+    from fatimp_nd.kernels import slots as s
+    from fatimp_nd.kernels.jit import address
+
+    w_ = dict(lay._w)
+    sc = np.zeros(s.N_SC)
+    for k, v in lay._sc.items():
+        sc[getattr(s, "S_" + k)] = v
+    w_["SC"] = sc
+    off, o = {}, 0
+    for name in s.WBLOCKS:
+        off[name] = o
+        o += (w_[name].size if name in w_ else 0) + 1
+    w = np.zeros(o)
+    for name, a in w_.items():
+        w[off[name]:off[name] + a.size] = a
+    iw = np.zeros(s.N_HEADER + sum(a.size + 1 for a in lay._i.values()) + len(s.IBLOCKS),
+                  dtype=np.int64)
+    ioff, io = {}, s.N_HEADER
+    for name in s.IBLOCKS:
+        ioff[name] = io
+        iw[getattr(s, "IO_" + name)] = io
+        ai = lay._i.get(name)
+        if ai is not None:
+            iw[io:io + ai.size] = ai
+            io += ai.size
+        io += 1
+    for name in s.WBLOCKS:
+        iw[getattr(s, "O_" + name)] = off[name]
+    for name, v in lay._scal.items():
+        iw[getattr(s, name)] = v
+    for name, a in lay._ptr.items():
+        iw[s.ptr_slot(name)] = address(a)
+    return w, iw, off, ioff
+
+
+def _layout(sizes, rng):
+    from fatimp_nd.kernels.layout import Layout
+
+    lay = Layout()
+    for name, n in sizes.items():
+        lay.block(name, rng.standard_normal(n))
+    lay.iblock("FIL", np.arange(sizes.get("CX", 2)))
+    lay.set("NV", 7)
+    lay.sc("DT", 1e-4)
+    buf = np.zeros(5)
+    lay.ptr("LOG", buf)
+    return lay, buf
+
+
+def test_layouts_built_from_the_memoised_plan_equal_the_plain_build():
+    from fatimp_nd.kernels import layout
+
+    rng = np.random.default_rng(3)
+    layout._PLANS.clear()
+    specs = [{"CX": 2, "Q": 7, "V": 7}, {"CX": 2, "Q": 7, "V": 7}, {"CX": 3, "Q": 7, "V": 7},
+             {"CX": 2, "Q": 6, "V": 7, "KZ": 4}]
+    got = []
+    for sizes in specs:
+        lay, _buf = _layout(sizes, rng)
+        ref = _reference_build(lay)
+        w, iw = lay.build()
+        assert w.tobytes() == ref[0].tobytes() and iw.tobytes() == ref[1].tobytes()
+        assert lay.off == ref[2] and lay.ioff == ref[3]
+        got.append((w.size, iw.size, dict(lay.off)))
+        lay.w[:] = 1.0  # a built workspace is its own: the memoised plan is untouched
+        lay.iw[:] = 1
+        lay.off["Q"] = -1
+    assert len(layout._PLANS) == 3  # the first two specs share one plan
+    # a changed size is a new plan with other offsets
+    assert got[0] == got[1] and got[2] != got[0] and got[3] != got[0]
+    assert got[2][0] == got[0][0] + 1  # one more float in CX: w one longer
+    lay, _buf = _layout(specs[0], rng)  # and the plan after the writes above is intact
+    ref = _reference_build(lay)
+    w, iw = lay.build()
+    assert iw.tobytes() == ref[1].tobytes() and lay.off == ref[2]
+
+
+def test_a_compiled_run_layout_equals_the_plain_build():
+    from fatimp_nd.compiled import CompiledRun
+
+    exp = config.load(CONFIGS / "finger_case1.toml")
+    cr = CompiledRun(exp, notice=lambda m: None)
+    lay = cr.lay
+    w0, iw0 = lay.w.copy(), lay.iw.copy()
+    ref = _reference_build(lay)
+    assert w0.tobytes() == ref[0].tobytes() and iw0.tobytes() == ref[1].tobytes()
+
+
+def test_the_planned_path_memo_gives_copies_and_follows_the_key(tmp_path, monkeypatch):
+    import dataclasses
+
+    from fatimp_nd import check
+    from fatimp_nd.build import build
+
+    monkeypatch.setattr(check, "path_cache_dir", lambda: tmp_path)
+    monkeypatch.delenv("FATIMP_PATH_CACHE", raising=False)
+    check._PATH_MEMO.clear()
+    exp = config.load(CONFIGS / "finger_case1.toml")
+    parts = build(exp)
+    ref = check._planned_path_j(exp, parts, 30)
+    first = check._path(exp, parts, 30)
+    assert all(a.tobytes() == b.tobytes() for a, b in zip(first, ref, strict=True))
+    first[1][:] = np.nan  # the caller's copy: the memo keeps its own
+    calls = []
+    real = check._planned_path_j
+    monkeypatch.setattr(check, "_planned_path_j", lambda *a: calls.append(a) or real(*a))
+    (tmp_path / f"{check.path_cache_key(exp, parts, 30)}.npz").unlink()  # not from disk
+    second = check._path(exp, parts, 30)
+    assert not calls and all(a.tobytes() == b.tobytes() for a, b in zip(second, ref,
+                                                                           strict=True))
+    assert all(a.tobytes() == b.tobytes() for a, b in
+               zip(check.planned_path(exp, parts, 30), ref[:5], strict=True))
+    # a changed estimate is another key: computed, and another path
+    i = next(k for k, a in enumerate(exp.task.axes) if a.is_force)
+    ax = exp.task.axes[i]
+    moved = dataclasses.replace(ax, contact=dataclasses.replace(
+        ax.contact, xe_estimate=ax.contact.xe_estimate + 2e-3))
+    exp2 = exp.with_changes(task=dataclasses.replace(
+        exp.task, axes=exp.task.axes[:i] + (moved,) + exp.task.axes[i + 1:]))
+    third = check._path(exp2, parts, 30)
+    assert len(calls) == 1 and third[1].tobytes() != ref[1].tobytes()
+    # another cache directory: the memo does not answer for it
+    other = tmp_path / "other"
+    monkeypatch.setattr(check, "path_cache_dir", lambda: other)
+    check._path(exp, parts, 30)
+    assert len(calls) == 2 and len(list(other.glob("*.npz"))) == 1
+
+
+def _path_findings_per_sample(exp, parts):
+    """The effort-along-the-path number as path_findings computed it before: one kinematics
+    update per sample, the desired force by value(t), the worst sample in the loop."""
+    import pinocchio as pin
+
+    from fatimp_nd import check
+    from fatimp_nd.build import resolve_auto, start_relative, task_space
+
+    robot = parts.robot
+    m = robot.model
+    data = m.createData()
+    times, Q, _, _, _ = check.planned_path(exp, parts)
+    rexp = resolve_auto(start_relative(exp, robot, parts.q0), robot, parts.q0)
+    ts = task_space(rexp, robot)
+    eff = np.asarray(parts.effort, dtype=float)
+    worst = (0.0, 0, 0.0)
+    for k, t in enumerate(times):
+        ts.update_kinematics(Q[k], np.zeros(robot.nv))
+        F = np.zeros(len(rexp.task.axes))
+        for i, a in enumerate(rexp.task.axes):
+            if a.is_force and t >= rexp.contact.time:
+                F[i] = a.desired_force.value(float(t))
+        r = np.abs(pin.computeGeneralizedGravity(m, data, Q[k]) + ts.J.T @ F) / eff
+        j = int(np.argmax(r))
+        if r[j] > worst[0]:
+            worst = (float(r[j]), j, float(t))
+    return worst
+
+
+@pytest.mark.parametrize("name", ["finger_case1.toml", "panda_corner.toml",
+                                  "ur5_polish.toml"])
+def test_path_findings_reuse_of_the_path_jacobians_changes_no_number(name):
+    from fatimp_nd import check
+    from fatimp_nd.build import build, resolve_auto, start_relative, task_space
+
+    exp = config.load(CONFIGS / name)
+    parts = build(exp)
+    times, Q, _, _, _, JS = check._path(exp, parts)
+    rexp = resolve_auto(start_relative(exp, parts.robot, parts.q0), parts.robot, parts.q0)
+    got = check._worst_effort(rexp, parts, task_space(rexp, parts.robot), times, Q, JS)
+    assert got == _path_findings_per_sample(exp, parts) and got[0] > 0.0
+    # the Jacobians stored with the path are the ones a fresh update gives at each Q[k],
+    # where _worst_effort uses them: no rotation axis, a configured reference rotation, or
+    # the path starting at q0 (else the rotation reference of a fresh task space is taken
+    # at Q[0], not at q0 as on the path: the arms here, whose J rows differ at 1 ulp)
+    ts = task_space(rexp, parts.robot)
+    if ts.has_rotation and ts.R_ref is None and not np.array_equal(Q[0], parts.q0):
+        assert name in ("panda_corner.toml", "ur5_polish.toml")
+        return
+    for k in range(times.size):
+        ts.update_kinematics(Q[k], np.zeros(parts.robot.nv))
+        assert ts.J.tobytes() == JS[k].tobytes(), k
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    import dataclasses
+
+    import fatimp_nd
+
+    exp = fatimp_nd.load("finger_case1")
+    return fatimp_nd.run(exp.with_changes(simulation=dataclasses.replace(
+        exp.simulation, duration=0.3))).trajectory
+
+
+def test_png_in_one_pass_is_byte_identical_to_savefig(short_run):
+    import io
+
+    from fatimp_nd import plots
+
+    for name, make in plots.FIGURES.items():
+        a, b = io.BytesIO(), io.BytesIO()
+        make(short_run).savefig(a, dpi=110, format="png", metadata=plots._metadata("png"))
+        assert plots.write_png(make(short_run), b, 110)
+        assert a.getvalue() == b.getvalue(), name
+
+
+def test_png_falls_back_to_savefig_where_an_rcparam_asks_for_more(short_run):
+    import io
+
+    import matplotlib
+
+    from fatimp_nd import plots
+
+    fig = plots.force_figure(short_run)
+    for k, v in (("savefig.bbox", "tight"), ("savefig.transparent", True),
+                 ("savefig.facecolor", "0.5")):
+        with matplotlib.rc_context({k: v}):
+            assert not plots.write_png(fig, io.BytesIO())
+
+
+@pytest.mark.parametrize("n, bins", [(10, 3), (12, 3), (13, 3), (10001, 975), (50000, 7)])
+def test_the_envelope_keeps_every_extremum_ends_and_gap(n, bins):
+    from fatimp_nd.plots import envelope
+
+    rng = np.random.default_rng(n)
+    y = np.cumsum(rng.standard_normal(n))
+    y[rng.integers(0, n, 3)] = [np.nan, np.inf, -np.inf]
+    k = envelope(y, bins)
+    if n <= 4 * bins:
+        np.testing.assert_array_equal(k, np.arange(n))
+        return
+    assert np.all(np.diff(k) > 0) and k[0] == 0 and k[-1] == n - 1
+    assert set(np.flatnonzero(~np.isfinite(y))) <= set(k.tolist())
+    starts = np.linspace(0, n, bins + 1).astype(np.int64)
+    for b in range(bins):  # per run: its first, last, smallest and largest finite sample
+        lo, hi = starts[b], starts[b + 1]
+        seg = y[lo:hi]
+        fin = np.isfinite(seg)
+        inside = k[(k >= lo) & (k < hi)]
+        assert lo in inside and hi - 1 in inside and inside.size <= 4 + (~fin).sum()
+        if fin.any():
+            assert np.min(y[inside][np.isfinite(y[inside])]) == np.min(seg[fin])
+            assert np.max(y[inside][np.isfinite(y[inside])]) == np.max(seg[fin])
+    fy = np.isfinite(y)
+    assert np.min(y[k][np.isfinite(y[k])]) == np.min(y[fy])  # the extrema exactly
+    assert np.max(y[k][np.isfinite(y[k])]) == np.max(y[fy])
+
+
+def test_decimated_lines_are_the_envelope_within_and_whole_after(short_run):
+    from fatimp_nd import plots
+
+    fig = plots.force_figure(short_run)
+    lines = [ln for ax in fig.axes for ln in ax.get_lines()]
+    before = [tuple(np.asarray(a).copy() for a in ln.get_data()) for ln in lines]
+    dpi = 10  # a narrow raster: 65 columns, so the 3001 samples are decimated
+    bins = int(np.ceil(fig.get_figwidth() * dpi))
+    with plots.decimated(fig, dpi):
+        n_dec = 0
+        for ln, (x, y) in zip(lines, before, strict=True):
+            xd, yd = (np.asarray(a) for a in ln.get_data())
+            if x.size > 4 * bins and np.all(np.diff(x) > 0):
+                k = plots.envelope(y, bins)
+                np.testing.assert_array_equal(xd, x[k])
+                np.testing.assert_array_equal(yd, y[k])
+                assert np.nanmax(yd) == np.nanmax(y) and np.nanmin(yd) == np.nanmin(y)
+                n_dec += 1
+            else:  # short lines (the zero line, the contact marker) untouched
+                assert xd.size == x.size
+        assert n_dec >= 3  # f_d, f, the error
+    for ln, (x, y) in zip(lines, before, strict=True):
+        np.testing.assert_array_equal(np.asarray(ln.get_data()[0]), x)
+        np.testing.assert_array_equal(np.asarray(ln.get_data()[1]), y)
+
+
+def test_auto_gains_f_ref_by_eval_many_equals_the_per_time_values():
+    from fatimp_nd.build import _desired_force
+
+    for name in ("finger_case1.toml", "finger_case2.toml", "panda_wipe.toml"):
+        exp = config.load(CONFIGS / name)
+        ts = np.linspace(exp.contact.time, exp.simulation.duration, 200)
+        for a in exp.task.axes:
+            if a.is_force:
+                fd = _desired_force(a)
+                assert max(abs(float(f)) for f in fd.eval_many(ts)[:, 0]) == \
+                    max(abs(fd.value(t)) for t in ts)
