@@ -23,6 +23,12 @@ import numpy as np
 from . import slots as s
 from .jit import address
 
+#: the slot names as sets (membership in the tuples of :mod:`.slots` is a linear search)
+_WNAMES = frozenset(s.WBLOCKS)
+_INAMES = frozenset(s.IBLOCKS)
+_SNAMES = frozenset(s.SCALARS)
+_SCNAMES = frozenset(s.SC)
+
 
 class Layout:
     """Blocks, scalars and addresses of one workspace; :meth:`build` makes (w, iw)."""
@@ -42,7 +48,7 @@ class Layout:
     # ------------------------------------------------------------ declaring
     def block(self, name: str, values) -> None:
         """A float block: ``values`` (array-like, flattened in C order) or a size."""
-        if name not in s.WBLOCKS:
+        if name not in _WNAMES:
             raise KeyError(f"unknown workspace block {name!r}")
         if isinstance(values, int | np.integer):
             a = np.zeros(int(values))
@@ -52,19 +58,19 @@ class Layout:
 
     def iblock(self, name: str, values) -> None:
         """An int block inside iw."""
-        if name not in s.IBLOCKS:
+        if name not in _INAMES:
             raise KeyError(f"unknown int block {name!r}")
         self._i[name] = np.asarray(values, dtype=np.int64).ravel()
 
     def set(self, name: str, value: int) -> None:
         """An integer scalar of iw."""
-        if name not in s.SCALARS:
+        if name not in _SNAMES:
             raise KeyError(f"unknown iw scalar {name!r}")
         self._scal[name] = int(value)
 
     def sc(self, name: str, value: float) -> None:
         """A float scalar of the SC block."""
-        if name not in s.SC:
+        if name not in _SCNAMES:
             raise KeyError(f"unknown SC scalar {name!r}")
         self._sc[name] = float(value)
 
