@@ -203,19 +203,27 @@ def main(argv=None) -> None:
 
 
 def sweep(path: Path, a, trees) -> None:
-    """The n-th run's cost in one process: ``a.sweep`` runs of ``a.duration`` s."""
+    """The n-th run's cost in one process: ``a.sweep`` runs of ``a.duration`` s, in
+    ``a.repeats`` processes per tree, the trees interleaved (this, base, this, ...);
+    medians over runs 2..N of every process. Also printed: the share outside the loop of
+    a ``fatimp sweep`` point (sweep.py runs build + loop + metrics: no checks, no files).
+    """
     for plots in (True, False):
         rs: dict[str, list[dict]] = {t: [] for t, _ in trees}
-        for tree, src in trees:
-            rs[tree] = child(path, "python", a.duration, runs=a.sweep, plots=plots,
-                             pythonpath=src)[1:]
+        for _ in range(a.repeats):
+            for tree, src in trees:
+                rs[tree] += child(path, "python", a.duration, runs=a.sweep, plots=plots,
+                                  pythonpath=src)[1:]
         for tree, _ in trees:
             med = {k: statistics.median(r[k] for r in rs[tree]) for k in KEYS}
             cols = " ".join(f"{k} {med[k]:.4f}" for k in KEYS if k not in ("imports",))
             print(f"{path.stem} sweep of {a.sweep} x {a.duration:g} s in one process "
-                  f"({tree}, {'with' if plots else 'no'} plots), per run (runs 2..N): {cols}")
+                  f"({tree}, {'with' if plots else 'no'} plots), per run (runs 2..N, "
+                  f"{a.repeats} processes): {cols}")
+            pt = statistics.median(r["build"] + r["loop"] + r["metrics"] for r in rs[tree])
             print(f"    outside the loop: {100 * (1 - med['loop'] / med['total']):.1f} % of a "
-                  "run", flush=True)
+                  f"run; a sweep.py point (build + loop + metrics {pt:.4f} s): "
+                  f"{100 * (1 - med['loop'] / pt):.1f} %", flush=True)
 
 
 def plot_variants(run_dir: Path, repeats: int = 3) -> None:
