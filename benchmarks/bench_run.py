@@ -228,7 +228,9 @@ def sweep(path: Path, a, trees) -> None:
 
 def plot_variants(run_dir: Path, repeats: int = 3) -> None:
     """What would cut the plots' time, tried on a run directory's trajectory: the four
-    figures as PNG (in memory, warm: after one untimed pass) as they are; with every line
+    figures as PNG (in memory, warm: after one untimed pass) as they were (``savefig``);
+    as ``plot_all`` writes them since branch overhead4 (``plots.write_png``: one drawing
+    pass; and with ``plots.decimated``: min/max envelopes of long lines); with every line
     of more than 2000 points drawn at every 10th point (a bound on what decimation could
     save); without matplotlib's pre-draw pass (the layout computed once, then the private
     ``Figure._layout_engine`` cleared); with PNG ``compress_level=1``. Interleaved, min of
@@ -257,11 +259,21 @@ def plot_variants(run_dir: Path, repeats: int = 3) -> None:
                         ln.set_data(x[::10], y[::10])
         elif variant == "compress_level=1":
             kw = {"pil_kwargs": {"compress_level": 1}}
+        elif variant == "one pass":  # plots.write_png: what plot_all does since overhead4
+            buf = io.BytesIO()
+            assert P.write_png(fig, buf, P.DEFAULT_DPI)
+            return np.asarray(Image.open(buf)), len(buf.getvalue())
+        elif variant == "one pass + envelope":  # ... with the lines' envelopes (plot_all)
+            buf = io.BytesIO()
+            with P.decimated(fig, P.DEFAULT_DPI):
+                assert P.write_png(fig, buf, P.DEFAULT_DPI)
+            return np.asarray(Image.open(buf)), len(buf.getvalue())
         buf = io.BytesIO()
         fig.savefig(buf, dpi=P.DEFAULT_DPI, format="png", **kw)
         return np.asarray(Image.open(buf)), len(buf.getvalue())
 
-    variants = ("as they are", "lines at 1/10", "no pre-draw pass", "compress_level=1")
+    variants = ("as they are", "lines at 1/10", "no pre-draw pass", "compress_level=1",
+                "one pass", "one pass + envelope")
     times: dict[str, list[float]] = {v: [] for v in variants}
     out: dict[str, dict] = {}
     for r in range(repeats + 1):

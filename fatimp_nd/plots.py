@@ -133,23 +133,32 @@ def envelope(y: Any, bins: int) -> np.ndarray:
                                      np.flatnonzero(bad)]))
 
 
+#: a line over time is drawn as its envelope (:func:`decimated`) from this many samples
+#: per pixel column on: below it the envelope saves ~1 % of a figure's time (10^4 samples
+#: of a 1 s run at 975 columns: 0.86x -> 0.85x) and is not used, so such figures are the
+#: same bytes as before; at 10^5 samples 0.81x -> 0.68x (docs/performance.md)
+DECIMATE_PER_COLUMN = 16
+
+
 @contextmanager
-def decimated(fig: Figure, dpi: float) -> Iterator[None]:
-    """Within the block, every line of ``fig`` over time (x increasing) with more than 4
-    samples per pixel column of the figure at ``dpi`` holds its :func:`envelope` at one
-    run per column (at most 4 points per column); the full data are set back after.
+def decimated(fig: Figure, dpi: float, per_column: int = DECIMATE_PER_COLUMN
+              ) -> Iterator[None]:
+    """Within the block, every line of ``fig`` over time (x increasing) with more than
+    ``per_column`` samples per pixel column of the figure at ``dpi`` holds its
+    :func:`envelope` at one run per column (at most 4 points per column); the full data
+    are set back after.
 
     For raster output only: Agg draws a line's samples inside one pixel column as one
-    vertical stroke, so the envelope draws the same extent; what changes is antialiasing
-    at the strokes' ends (docs/performance.md, "per-run overhead, part 2", counts the
-    pixels). Lines whose x is not increasing (a path in a plane) are left whole.
+    vertical stroke, so the envelope draws the same extent, extrema included; what
+    changes is antialiasing at the strokes' ends (docs/performance.md counts the pixels).
+    Lines whose x is not increasing (a path in a plane) are left whole.
     """
     bins = int(math.ceil(fig.get_figwidth() * dpi))
     full = []
     for ax in fig.axes:
         for ln in ax.get_lines():
             x, y = (np.asarray(a) for a in ln.get_data(orig=True))
-            if x.ndim != 1 or x.size <= 4 * bins or x.shape != y.shape:
+            if x.ndim != 1 or x.size <= per_column * bins or x.shape != y.shape:
                 continue
             if x.dtype.kind not in "fiu" or not bool(np.all(np.diff(x) > 0)):
                 continue

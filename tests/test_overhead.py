@@ -370,13 +370,13 @@ def test_decimated_lines_are_the_envelope_within_and_whole_after(short_run):
     fig = plots.force_figure(short_run)
     lines = [ln for ax in fig.axes for ln in ax.get_lines()]
     before = [tuple(np.asarray(a).copy() for a in ln.get_data()) for ln in lines]
-    dpi = 10  # a narrow raster: 65 columns, so the 3001 samples are decimated
+    dpi = 2  # a narrow raster: 13 columns, so the 3001 samples are decimated
     bins = int(np.ceil(fig.get_figwidth() * dpi))
     with plots.decimated(fig, dpi):
         n_dec = 0
         for ln, (x, y) in zip(lines, before, strict=True):
             xd, yd = (np.asarray(a) for a in ln.get_data())
-            if x.size > 4 * bins and np.all(np.diff(x) > 0):
+            if x.size > plots.DECIMATE_PER_COLUMN * bins and np.all(np.diff(x) > 0):
                 k = plots.envelope(y, bins)
                 np.testing.assert_array_equal(xd, x[k])
                 np.testing.assert_array_equal(yd, y[k])
@@ -401,3 +401,16 @@ def test_auto_gains_f_ref_by_eval_many_equals_the_per_time_values():
                 fd = _desired_force(a)
                 assert max(abs(float(f)) for f in fd.eval_many(ts)[:, 0]) == \
                     max(abs(fd.value(t)) for t in ts)
+
+
+def test_a_1s_run_at_the_default_dpi_is_not_decimated(short_run):
+    """10^4 samples in 975 columns: below DECIMATE_PER_COLUMN, the lines stay whole (the
+    PNG the same bytes as savefig's)."""
+    from fatimp_nd import plots
+
+    fig = plots.force_figure(short_run)
+    n = fig.get_figwidth() * plots.DEFAULT_DPI * plots.DECIMATE_PER_COLUMN
+    assert n > 10001
+    with plots.decimated(fig, plots.DEFAULT_DPI):
+        assert all(len(ln.get_xdata()) == len(short_run["t"]) or len(ln.get_xdata()) <= 2
+                   for ax in fig.axes for ln in ax.get_lines())
