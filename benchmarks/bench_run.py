@@ -1,7 +1,8 @@
 """A whole run end to end, phase by phase, in a fresh process, against the floor.
 
     python benchmarks/bench_run.py [--repeats 3] [--duration 1.0] [CONFIG ...]
-    python benchmarks/bench_run.py --plot-variants RUN_DIR   # what would cut the plots
+    python benchmarks/bench_run.py --plot-variants RUN_DIR [K]   # what would cut the plots
+                                                                 # (K: K times the samples)
 
 Each repeat starts a new interpreter that imports fatimp_nd, loads the config, builds
 the parts, loads (or compiles) the kernels, runs the step loop, computes the metrics,
@@ -226,7 +227,31 @@ def sweep(path: Path, a, trees) -> None:
                   f"{100 * (1 - med['loop'] / pt):.1f} %", flush=True)
 
 
-def plot_variants(run_dir: Path, repeats: int = 3) -> None:
+def upsampled(traj, k: int):
+    """``traj`` with k times the samples (k (N - 1) + 1; float series linearly
+    interpolated in t, int series held): a long run's line lengths for the plots."""
+    from fatimp_nd.results import Trajectory
+
+    t = traj["t"]
+    n = t.size
+    tn = np.linspace(t[0], t[-1], k * (n - 1) + 1)
+    out = {}
+    for name, a in traj.arrays.items():
+        if a.shape[:1] != (n,):
+            out[name] = a
+        elif a.dtype.kind == "f":
+            a2 = a.reshape(n, -1)
+            b = np.zeros((tn.size, a2.shape[1]))
+            for j in range(a2.shape[1]):
+                b[:, j] = np.interp(tn, t, a2[:, j])
+            out[name] = b.reshape((tn.size,) + a.shape[1:])
+        else:
+            out[name] = a[np.minimum(np.searchsorted(t, tn), n - 1)]
+    out["t"] = tn
+    return Trajectory(out, traj.meta)
+
+
+def plot_variants(run_dir: Path, repeats: int = 3, upsample: int = 1) -> None:
     """What would cut the plots' time, tried on a run directory's trajectory: the four
     figures as PNG (in memory, warm: after one untimed pass) as they were (``savefig``);
     as ``plot_all`` writes them since branch overhead4 (``plots.write_png``: one drawing
@@ -244,6 +269,8 @@ def plot_variants(run_dir: Path, repeats: int = 3) -> None:
     from fatimp_nd.results import Trajectory
 
     traj = Trajectory.load(run_dir)
+    if upsample > 1:  # ``--plot-variants RUN_DIR K``: K times the samples
+        traj = upsampled(traj, upsample)
 
     def png(fig, variant: str):
         kw = {}
@@ -298,6 +325,6 @@ def plot_variants(run_dir: Path, repeats: int = 3) -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) > 2 and sys.argv[1] == "--plot-variants":
-        plot_variants(Path(sys.argv[2]))
+        plot_variants(Path(sys.argv[2]), upsample=int(sys.argv[3]) if len(sys.argv) > 3 else 1)
     else:
         main()
