@@ -604,8 +604,8 @@ def _path(exp: Experiment, parts: Parts, n: int = PATH_SAMPLES) -> tuple[np.ndar
     if hit is not None:
         return tuple(a.copy() for a in hit)
     out = _path_from_disk(exp, parts, n, d, key)
-    if len(_PATH_MEMO) >= PATH_MEMO_ENTRIES:
-        del _PATH_MEMO[next(iter(_PATH_MEMO))]
+    for old in list(_PATH_MEMO)[:max(len(_PATH_MEMO) - PATH_MEMO_ENTRIES + 1, 0)]:
+        _PATH_MEMO.pop(old, None)  # the oldest out (pop: another thread may have dropped it)
     _PATH_MEMO[memo] = tuple(a.copy() for a in out)
     return out
 

@@ -414,3 +414,21 @@ def test_a_1s_run_at_the_default_dpi_is_not_decimated(short_run):
     with plots.decimated(fig, plots.DEFAULT_DPI):
         assert all(len(ln.get_xdata()) == len(short_run["t"]) or len(ln.get_xdata()) <= 2
                    for ax in fig.axes for ln in ax.get_lines())
+
+
+def test_the_memos_are_bounded(monkeypatch):
+    from fatimp_nd.kernels import layout
+
+    monkeypatch.setattr(layout, "PLAN_ENTRIES", 3)
+    layout._PLANS.clear()
+    rng = np.random.default_rng(0)
+    offs = []
+    for n in range(1, 6):
+        lay, _buf = _layout({"CX": n}, rng)
+        lay.build()
+        offs.append(dict(lay.off))
+        assert len(layout._PLANS) <= 3
+    lay, _buf = _layout({"CX": 1}, rng)  # dropped: planned again, the same offsets
+    lay.build()
+    assert lay.off == offs[0] and lay.w.size == _reference_build(lay)[0].size
+    layout._PLANS.clear()

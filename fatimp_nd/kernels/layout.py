@@ -186,8 +186,8 @@ def _plan(wsizes: tuple[tuple[str, int], ...], isizes: tuple[tuple[str, int], ..
     for name in s.WBLOCKS:
         iw[getattr(s, "O_" + name)] = off[name]
     plan = (off, ioff, o, iw)
-    if len(_PLANS) >= PLAN_ENTRIES:
-        del _PLANS[next(iter(_PLANS))]
+    for old in list(_PLANS)[:max(len(_PLANS) - PLAN_ENTRIES + 1, 0)]:  # the oldest out
+        _PLANS.pop(old, None)  # (pop: another thread may have dropped it)
     _PLANS[key] = plan
     return plan
 
