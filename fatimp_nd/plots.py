@@ -194,15 +194,16 @@ def write_png(fig: Figure, target: Any, dpi: float = DEFAULT_DPI) -> bool:
     if (rc["savefig.bbox"] not in (None, "standard") or rc["savefig.transparent"]
             or rc["savefig.facecolor"] != "auto" or rc["savefig.edgecolor"] != "auto"):
         return False
-    canvas = FigureCanvasAgg(fig)  # becomes fig.canvas (what savefig switches to for png)
-    old = fig.dpi
+    old_canvas, old_dpi = fig.canvas, fig.dpi
+    canvas = FigureCanvasAgg(fig)  # fig.canvas for the drawing, as savefig switches to it
     fig.dpi = dpi
     try:
         canvas.draw()
         image.imsave(target, canvas.buffer_rgba(), format="png", origin="upper", dpi=dpi,
                      metadata=_metadata("png"))
     finally:
-        fig.dpi = old
+        fig.dpi = old_dpi
+        fig.set_canvas(old_canvas)
     return True
 
 

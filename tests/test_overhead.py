@@ -318,8 +318,11 @@ def test_png_in_one_pass_is_byte_identical_to_savefig(short_run):
     for name, make in plots.FIGURES.items():
         a, b = io.BytesIO(), io.BytesIO()
         make(short_run).savefig(a, dpi=110, format="png", metadata=plots._metadata("png"))
-        assert plots.write_png(make(short_run), b, 110)
+        fig = make(short_run)
+        canvas, dpi = fig.canvas, fig.dpi
+        assert plots.write_png(fig, b, 110)
         assert a.getvalue() == b.getvalue(), name
+        assert fig.canvas is canvas and fig.dpi == dpi  # the figure as it was
 
 
 def test_png_falls_back_to_savefig_where_an_rcparam_asks_for_more(short_run):
