@@ -1,7 +1,8 @@
 """A whole run end to end, phase by phase, in a fresh process, against the floor.
 
     python benchmarks/bench_run.py [--repeats 3] [--duration 1.0] [CONFIG ...]
-    python benchmarks/bench_run.py --plot-variants RUN_DIR   # what would cut the plots
+    python benchmarks/bench_run.py --plot-variants RUN_DIR [K]   # what would cut the plots
+                                                                 # (K: K times the samples)
 
 Each repeat starts a new interpreter that imports fatimp_nd, loads the config, builds
 the parts, loads (or compiles) the kernels, runs the step loop, computes the metrics,
@@ -203,24 +204,58 @@ def main(argv=None) -> None:
 
 
 def sweep(path: Path, a, trees) -> None:
-    """The n-th run's cost in one process: ``a.sweep`` runs of ``a.duration`` s."""
+    """The n-th run's cost in one process: ``a.sweep`` runs of ``a.duration`` s, in
+    ``a.repeats`` processes per tree, the trees interleaved (this, base, this, ...);
+    medians over runs 2..N of every process. Also printed: the share outside the loop of
+    a ``fatimp sweep`` point (sweep.py runs build + loop + metrics: no checks, no files).
+    """
     for plots in (True, False):
         rs: dict[str, list[dict]] = {t: [] for t, _ in trees}
-        for tree, src in trees:
-            rs[tree] = child(path, "python", a.duration, runs=a.sweep, plots=plots,
-                             pythonpath=src)[1:]
+        for _ in range(a.repeats):
+            for tree, src in trees:
+                rs[tree] += child(path, "python", a.duration, runs=a.sweep, plots=plots,
+                                  pythonpath=src)[1:]
         for tree, _ in trees:
             med = {k: statistics.median(r[k] for r in rs[tree]) for k in KEYS}
             cols = " ".join(f"{k} {med[k]:.4f}" for k in KEYS if k not in ("imports",))
             print(f"{path.stem} sweep of {a.sweep} x {a.duration:g} s in one process "
-                  f"({tree}, {'with' if plots else 'no'} plots), per run (runs 2..N): {cols}")
+                  f"({tree}, {'with' if plots else 'no'} plots), per run (runs 2..N, "
+                  f"{a.repeats} processes): {cols}")
+            pt = statistics.median(r["build"] + r["loop"] + r["metrics"] for r in rs[tree])
             print(f"    outside the loop: {100 * (1 - med['loop'] / med['total']):.1f} % of a "
-                  "run", flush=True)
+                  f"run; a sweep.py point (build + loop + metrics {pt:.4f} s): "
+                  f"{100 * (1 - med['loop'] / pt):.1f} %", flush=True)
 
 
-def plot_variants(run_dir: Path, repeats: int = 3) -> None:
+def upsampled(traj, k: int):
+    """``traj`` with k times the samples (k (N - 1) + 1; float series linearly
+    interpolated in t, int series held): a long run's line lengths for the plots."""
+    from fatimp_nd.results import Trajectory
+
+    t = traj["t"]
+    n = t.size
+    tn = np.linspace(t[0], t[-1], k * (n - 1) + 1)
+    out = {}
+    for name, a in traj.arrays.items():
+        if a.shape[:1] != (n,):
+            out[name] = a
+        elif a.dtype.kind == "f":
+            a2 = a.reshape(n, -1)
+            b = np.zeros((tn.size, a2.shape[1]))
+            for j in range(a2.shape[1]):
+                b[:, j] = np.interp(tn, t, a2[:, j])
+            out[name] = b.reshape((tn.size,) + a.shape[1:])
+        else:
+            out[name] = a[np.minimum(np.searchsorted(t, tn), n - 1)]
+    out["t"] = tn
+    return Trajectory(out, traj.meta)
+
+
+def plot_variants(run_dir: Path, repeats: int = 3, upsample: int = 1) -> None:
     """What would cut the plots' time, tried on a run directory's trajectory: the four
-    figures as PNG (in memory, warm: after one untimed pass) as they are; with every line
+    figures as PNG (in memory, warm: after one untimed pass) as they were (``savefig``);
+    as ``plot_all`` writes them since branch overhead4 (``plots.write_png``: one drawing
+    pass; and with ``plots.decimated``: min/max envelopes of long lines); with every line
     of more than 2000 points drawn at every 10th point (a bound on what decimation could
     save); without matplotlib's pre-draw pass (the layout computed once, then the private
     ``Figure._layout_engine`` cleared); with PNG ``compress_level=1``. Interleaved, min of
@@ -234,6 +269,8 @@ def plot_variants(run_dir: Path, repeats: int = 3) -> None:
     from fatimp_nd.results import Trajectory
 
     traj = Trajectory.load(run_dir)
+    if upsample > 1:  # ``--plot-variants RUN_DIR K``: K times the samples
+        traj = upsampled(traj, upsample)
 
     def png(fig, variant: str):
         kw = {}
@@ -249,11 +286,21 @@ def plot_variants(run_dir: Path, repeats: int = 3) -> None:
                         ln.set_data(x[::10], y[::10])
         elif variant == "compress_level=1":
             kw = {"pil_kwargs": {"compress_level": 1}}
+        elif variant == "one pass":  # plots.write_png: what plot_all does since overhead4
+            buf = io.BytesIO()
+            assert P.write_png(fig, buf, P.DEFAULT_DPI)
+            return np.asarray(Image.open(buf)), len(buf.getvalue())
+        elif variant == "one pass + envelope":  # ... with the lines' envelopes (plot_all)
+            buf = io.BytesIO()
+            with P.decimated(fig, P.DEFAULT_DPI):
+                assert P.write_png(fig, buf, P.DEFAULT_DPI)
+            return np.asarray(Image.open(buf)), len(buf.getvalue())
         buf = io.BytesIO()
         fig.savefig(buf, dpi=P.DEFAULT_DPI, format="png", **kw)
         return np.asarray(Image.open(buf)), len(buf.getvalue())
 
-    variants = ("as they are", "lines at 1/10", "no pre-draw pass", "compress_level=1")
+    variants = ("as they are", "lines at 1/10", "no pre-draw pass", "compress_level=1",
+                "one pass", "one pass + envelope")
     times: dict[str, list[float]] = {v: [] for v in variants}
     out: dict[str, dict] = {}
     for r in range(repeats + 1):
@@ -278,6 +325,6 @@ def plot_variants(run_dir: Path, repeats: int = 3) -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) > 2 and sys.argv[1] == "--plot-variants":
-        plot_variants(Path(sys.argv[2]))
+        plot_variants(Path(sys.argv[2]), upsample=int(sys.argv[3]) if len(sys.argv) > 3 else 1)
     else:
         main()

@@ -23,6 +23,12 @@ import numpy as np
 from . import slots as s
 from .jit import address
 
+#: the slot names as sets (membership in the tuples of :mod:`.slots` is a linear search)
+_WNAMES = frozenset(s.WBLOCKS)
+_INAMES = frozenset(s.IBLOCKS)
+_SNAMES = frozenset(s.SCALARS)
+_SCNAMES = frozenset(s.SC)
+
 
 class Layout:
     """Blocks, scalars and addresses of one workspace; :meth:`build` makes (w, iw)."""
@@ -42,7 +48,7 @@ class Layout:
     # ------------------------------------------------------------ declaring
     def block(self, name: str, values) -> None:
         """A float block: ``values`` (array-like, flattened in C order) or a size."""
-        if name not in s.WBLOCKS:
+        if name not in _WNAMES:
             raise KeyError(f"unknown workspace block {name!r}")
         if isinstance(values, int | np.integer):
             a = np.zeros(int(values))
@@ -52,19 +58,19 @@ class Layout:
 
     def iblock(self, name: str, values) -> None:
         """An int block inside iw."""
-        if name not in s.IBLOCKS:
+        if name not in _INAMES:
             raise KeyError(f"unknown int block {name!r}")
         self._i[name] = np.asarray(values, dtype=np.int64).ravel()
 
     def set(self, name: str, value: int) -> None:
         """An integer scalar of iw."""
-        if name not in s.SCALARS:
+        if name not in _SNAMES:
             raise KeyError(f"unknown iw scalar {name!r}")
         self._scal[name] = int(value)
 
     def sc(self, name: str, value: float) -> None:
         """A float scalar of the SC block."""
-        if name not in s.SC:
+        if name not in _SCNAMES:
             raise KeyError(f"unknown SC scalar {name!r}")
         self._sc[name] = float(value)
 
@@ -109,26 +115,17 @@ class Layout:
         for k, v in self._sc.items():
             sc[getattr(s, "S_" + k)] = v
         self._w["SC"] = sc
-        o = 0
-        for name in s.WBLOCKS:
-            self.off[name] = o
-            o += self.size(name) + 1
-        w = np.zeros(o)
+        off, ioff, n_w, iw0 = _plan(tuple((k, a.size) for k, a in self._w.items()),
+                                    tuple((k, a.size) for k, a in self._i.items()))
+        self.off, self.ioff = dict(off), dict(ioff)
+        w = np.zeros(n_w)
         for name, a in self._w.items():
-            w[self.off[name]:self.off[name] + a.size] = a
-        n_i = s.N_HEADER + sum(a.size + 1 for a in self._i.values()) + len(s.IBLOCKS)
-        iw = np.zeros(n_i, dtype=np.int64)
-        io = s.N_HEADER
-        for name in s.IBLOCKS:
-            self.ioff[name] = io
-            iw[getattr(s, "IO_" + name)] = io
-            ai = self._i.get(name)
-            if ai is not None:
-                iw[io:io + ai.size] = ai
-                io += ai.size
-            io += 1
-        for name in s.WBLOCKS:
-            iw[getattr(s, "O_" + name)] = self.off[name]
+            o = off[name]
+            w[o:o + a.size] = a
+        iw = iw0.copy()
+        for name, ai in self._i.items():
+            o = ioff[name]
+            iw[o:o + ai.size] = ai
         for name, v in self._scal.items():
             iw[getattr(s, name)] = v
         for name, a in self._ptr.items():
@@ -151,3 +148,46 @@ class Layout:
     def buffers(self) -> dict[str, np.ndarray]:
         """The external buffers by pointer name."""
         return dict(self._ptr)
+
+
+#: plans kept by :func:`_plan` (the distinct block-size sets of a process are few: one
+#: per kind of part and run shape; beyond this the oldest is dropped)
+PLAN_ENTRIES = 256
+_PLANS: dict[tuple, tuple[dict[str, int], dict[str, int], int, np.ndarray]] = {}
+
+
+def _plan(wsizes: tuple[tuple[str, int], ...], isizes: tuple[tuple[str, int], ...]
+          ) -> tuple[dict[str, int], dict[str, int], int, np.ndarray]:
+    """Where every block goes, from the declared blocks' sizes alone: the float blocks'
+    offsets in w (every block of :data:`slots.WBLOCKS` in order, each followed by one
+    guard slot), the int blocks' offsets in iw, the size of w, and iw's header holding
+    those offsets (the rest of iw zero). A pure function of its arguments, so memoised
+    by them (:data:`PLAN_ENTRIES`); callers get the plan's objects and must not change
+    them (:meth:`Layout.build` copies the dicts and iw).
+    """
+    key = (wsizes, isizes)
+    hit = _PLANS.get(key)
+    if hit is not None:
+        return hit
+    wsize, isize = dict(wsizes), dict(isizes)
+    off: dict[str, int] = {}
+    o = 0
+    for name in s.WBLOCKS:
+        off[name] = o
+        o += wsize.get(name, 0) + 1
+    n_i = s.N_HEADER + sum(n + 1 for n in isize.values()) + len(s.IBLOCKS)
+    iw = np.zeros(n_i, dtype=np.int64)
+    ioff: dict[str, int] = {}
+    io = s.N_HEADER
+    for name in s.IBLOCKS:
+        ioff[name] = io
+        iw[getattr(s, "IO_" + name)] = io
+        io += isize.get(name, 0) + 1
+    for name in s.WBLOCKS:
+        iw[getattr(s, "O_" + name)] = off[name]
+    plan = (off, ioff, o, iw)
+    for old in list(_PLANS)[:max(len(_PLANS) - PLAN_ENTRIES + 1, 0)]:  # the oldest out
+        _PLANS.pop(old, None)  # (pop: another thread may have dropped it)
+    _PLANS[key] = plan
+    return plan
+
