@@ -471,7 +471,8 @@ def effort_limits(exp: Experiment, robot: RobotModel) -> np.ndarray:
 
 def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
                 seed: int = 0, min_sigma: float = 0.05, q_center: np.ndarray | None = None,
-                radius: float = math.inf, lower: bool = False) -> tuple[float, ...]:
+                radius: float = math.inf, lower: bool = False,
+                axes: dict[str, Any] | None = None) -> tuple[float, ...]:
     """Bounds of eq. (29) over the run's workspace: max |Lambda|, |C_x|/|xdot|, |p|
     (and, with ``lower``, a fourth value: the smallest eigenvalue of Lambda [kg]).
 
@@ -480,6 +481,12 @@ def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
     configurations whose task Jacobian has a smallest singular value below
     ``min_sigma`` times its largest (near singular), and returns spectral-norm maxima:
     [kg], [kg/m], [N]. |C_x| is sampled as |C_x(q, xdot) xdot| at unit task velocity.
+    ``axes``, a dict, receives the per-axis versions (``controller.auto_bounds =
+    "per_axis"``; the same samples and random stream, so the norms do not change):
+    ``"K1"`` max row norm of Lambda, ``"K2"`` max |(C_x xdot)_i| at |xdot| = 1, ``"K3"``
+    max |p_i| (m,) each (|(Lambda a)_i| <= |Lambda_i,:| |a|: each dominates its axis'
+    part of eq. 29 with the law's vector norms |xddot_r|, |xdot| |xdot_r|), and
+    ``"linv"``, the sampled Lambda^-1 (m, m) for :func:`axis_floor`.
     """
     model = robot.model
     data = model.createData()
@@ -491,6 +498,8 @@ def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
         hi = np.minimum(hi, q_center + radius)
     kM = kC = kG = 0.0
     kL = math.inf
+    rM, rC, rG = np.zeros(ts.m), np.zeros(ts.m), np.zeros(ts.m)  # (m,) per-axis maxima
+    linvs: list[np.ndarray] = []
     for _ in range(n_samples):
         q = lo + (hi - lo) * rng.random(model.nq)
         ts.update_kinematics(q, np.zeros(model.nv))
@@ -499,10 +508,15 @@ def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
         if sv[-1] < min_sigma * sv[0]:
             continue
         Minv = pin.computeMinverse(model, data, q)
-        Lam = np.linalg.inv(J @ Minv @ J.T)
+        Linv = J @ Minv @ J.T  # (m, m) Lambda^-1
+        Lam = np.linalg.inv(Linv)
         Jsharp_T = Lam @ J @ Minv  # (m, nv) dynamically consistent J^{#T}
         g = pin.computeGeneralizedGravity(model, data, q)
         kM = max(kM, float(np.linalg.norm(Lam, 2)))
+        if axes is not None:
+            linvs.append(Linv)
+            np.maximum(rM, np.linalg.norm(Lam, axis=1), out=rM)
+            np.maximum(rG, np.abs(Jsharp_T @ g), out=rG)
         if lower:
             kL = min(kL, float(np.linalg.eigvalsh(0.5 * (Lam + Lam.T))[0]))
         kG = max(kG, float(np.linalg.norm(Jsharp_T @ g)))
@@ -515,7 +529,31 @@ def auto_bounds(robot: RobotModel, ts: TaskSpace, n_samples: int = 400,
             cv = pin.nonLinearEffects(model, data, q, v) - g
             mu = Jsharp_T @ cv - Lam @ ts.Jdv
             kC = max(kC, float(np.linalg.norm(mu)))  # |C_x(q, xdot) xdot| with |xdot| = 1
+            if axes is not None:
+                np.maximum(rC, np.abs(mu), out=rC)
+    if axes is not None:
+        axes.update(K1=rM, K2=rC, K3=rG, linv=linvs)
     return (kM, kC, kG, kL) if lower else (kM, kC, kG)
+
+
+def axis_floor(linvs: list[np.ndarray], margin: float) -> np.ndarray:
+    """Per-axis lambda_low (m,) [kg | kg m^2] of the sampled boundary layer from the
+    sampled Lambda^-1 (m, m) (``controller.auto_bounds = "per_axis"``, docs/derivation.md).
+
+    Inside the layer the robust law is F = -G Z with G = diag(loop_gain l_i / T); one
+    control period maps Z to (I - T Lambda^-1 G) Z, whose eigenvalues stay in
+    [1 - loop_gain, 1) when lambda_max(L^1/2 Lambda^-1 L^1/2) <= 1, L = diag(l). The
+    scalar rule l_i = lambda_min(Lambda) meets it; per axis, l0_i = min over the samples
+    of the apparent inertia 1 / (Lambda^-1)_ii, scaled by s = 1 / max over the samples of
+    lambda_max(L0^1/2 Lambda^-1 L0^1/2) (between 1 / m and 1: the axes' coupling), and
+    divided by ``margin`` (auto_margin) for the configurations between the samples.
+    """
+    diag = np.array([np.diag(li) for li in linvs])  # (n, m)
+    l0 = 1.0 / diag.max(axis=0)  # (m,) smallest apparent inertia per axis
+    r = np.sqrt(l0)
+    c = max(float(np.linalg.eigvalsh(li * np.outer(r, r))[-1]) for li in linvs)
+    out: np.ndarray = l0 / (c * margin)
+    return out
 
 
 def task_space(exp: Experiment, robot: RobotModel) -> TaskSpace:
@@ -566,34 +604,44 @@ def posture(exp: Experiment, robot: RobotModel) -> Posture:
 
 
 def robust_gains(exp: Experiment, robot: RobotModel, ts: TaskSpace
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """K1 [kg], K2 [kg/m], K3 [N] (m,) of eq. (28)-(29), given or ``"auto"``, and the
-    lower bound lambda_low [kg] of Lambda's eigenvalues (``nan`` unless
+    lower bound lambda_low (m,) [kg | kg m^2] of the sampled layer (``nan`` unless
     ``delta_z = "sampled"``).
 
     ``"auto"``: ``controller.auto_margin`` times the bounds :func:`auto_bounds` samples
     in the box ``robot.q0 +- controller.auto_radius``; lambda_low = ``controller.lambda_min``
-    or the sampled minimum eigenvalue / ``auto_margin``.
+    (one number or one per axis), ``"auto"``: the sampled minimum eigenvalue of Lambda /
+    ``auto_margin`` on every axis. With ``controller.auto_bounds = "per_axis"`` the
+    ``"auto"`` values are per axis instead (:func:`auto_bounds`' ``axes``, and
+    :func:`axis_floor` for lambda_low).
     """
     cc = exp.controller
     m = ts.m
     given = (cc.K1, cc.K2, cc.K3)
     sampled = cc.delta_z == "sampled"
     bounds: tuple[float, ...] = ()  # auto_bounds' values, sampled if one is "auto"
+    per_axis: dict[str, Any] | None = {} if cc.auto_bounds == "per_axis" else None
     if any(v == "auto" for v in given) or (sampled and cc.lambda_min == "auto"):
         r = exp.robot
         q0 = configuration(r.q0, robot, "robot.q0") if r.q0 is not None else robot.neutral()
         # a task space of its own: sampling must not fix the controller's reference
         # orientation (rotation axes take it from their first update)
         bounds = auto_bounds(robot, task_space(exp, robot), q_center=q0,
-                             radius=cc.auto_radius, lower=True)
-    out = [np.full(m, cc.auto_margin * bounds[i]) if v == "auto" else _per_axis(v, m)
+                             radius=cc.auto_radius, lower=True, axes=per_axis)
+    out = [(np.full(m, cc.auto_margin * bounds[i]) if per_axis is None
+            else cc.auto_margin * per_axis[f"K{i + 1}"]) if v == "auto" else _per_axis(v, m)
            for i, v in enumerate(given)]
-    lam_low = math.nan
+    lam_low = np.full(m, math.nan)
     if sampled:
-        lm = cc.lambda_min  # [kg] or "auto"
-        lam_low = float(lm) if lm != "auto" else bounds[3] / cc.auto_margin
-        if not lam_low > 0.0 or not math.isfinite(lam_low):
+        lm = cc.lambda_min  # [kg] (or one per axis) or "auto"
+        if lm != "auto":
+            lam_low = _per_axis(lm, m)
+        elif per_axis is None:
+            lam_low = np.full(m, bounds[3] / cc.auto_margin)
+        elif per_axis["linv"]:
+            lam_low = axis_floor(per_axis["linv"], cc.auto_margin)
+        if not (lam_low > 0.0).all() or not np.isfinite(lam_low).all():
             raise ConfigError("controller.lambda_min", "no configuration sampled in the box "
                               "robot.q0 +- controller.auto_radius is far enough from a "
                               "singularity to bound Lambda from below; give lambda_min [kg]")
@@ -743,7 +791,7 @@ def resolve_auto(exp: Experiment, robot: RobotModel, q0: np.ndarray | None = Non
 
 
 def inner_law(cc: ControllerConfig, m: int,
-              robust: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None,
+              robust: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None,
               control_dt: float = math.nan) -> InnerLaw:
     """The inner law of ``[controller]`` for m task axes (robust: its K1..K3, lambda_low).
 
@@ -760,12 +808,21 @@ def inner_law(cc: ControllerConfig, m: int,
         if sampled:
             g = cc.loop_gain * lam_low / control_dt - K  # (m,) [N s/m]
             if (g <= 0.0).any():
-                budget = cc.loop_gain * lam_low / control_dt
+                budget = cc.loop_gain * lam_low / control_dt  # (m,)
+                if np.all(lam_low == lam_low[0]):
+                    b, ll, eg = f"{budget[0]:.4g}", f"{lam_low[0]:.4g}", f"{0.2 * budget[0]:.3g}"
+                else:
+                    b = "[" + ", ".join(f"{x:.4g}" for x in budget) + "]"
+                    ll = "[" + ", ".join(f"{x:.4g}" for x in lam_low) + "]"
+                    eg = "[" + ", ".join(f"{0.2 * x:.3g}" for x in budget) + "]"
                 raise ConfigError("controller.K", f"K = {K.tolist()} N s/m leaves no room for "
                                   "the robust term of the sampled boundary layer: K must be "
-                                  f"below loop_gain lambda_low / control_dt = {budget:.4g} N s/m "
-                                  f"(lambda_low = {lam_low:.4g} kg, control_dt = "
-                                  f"{control_dt:g} s); e.g. K = {0.2 * budget:.3g}")
+                                  f"below loop_gain lambda_low / control_dt = {b} N s/m "
+                                  f"(lambda_low = {ll} kg, control_dt = "
+                                  f"{control_dt:g} s); e.g. K = {eg}"
+                                  + ("" if cc.auto_bounds == "per_axis" else
+                                     "; controller.auto_bounds = \"per_axis\" gives each "
+                                     "axis its own lambda_low"))
             inv_g = 1.0 / g
     return InnerLaw(cc.mode, K, K1, K2, K3, delta_z,
                     cc.xddot_r != "zero", cc.force_derivative_cutoff,

@@ -230,7 +230,12 @@ class ControllerConfig:
     #: [m/s] the boundary layer, or "sampled": delta_i = K_s,i / (loop_gain lambda_low / T - K_i)
     delta_z: float | str = 1e-3
     loop_gain: float = 1.0  # [-] "sampled" layer: (K + K_s / delta) T / lambda_low
-    lambda_min: float | str = "auto"  # [kg] lower bound of Lambda's eigenvalues ("sampled")
+    #: [kg | kg m^2] "sampled" layer's lambda_low: a number (every axis), one per axis,
+    #: or "auto" (sampled: see auto_bounds)
+    lambda_min: Any = "auto"
+    #: what "auto" K1..K3 and lambda_min are: "norm" (one spectral-norm bound and Lambda's
+    #: smallest eigenvalue for every axis) or "per_axis" (row bounds, build.axis_floor)
+    auto_bounds: str = "norm"
     auto_margin: float = 1.5
     auto_radius: float = 1.0  # [rad | m] half-width of the joint box sampled for "auto"
     #: "filtered" | "model" (edot_f = k_e' xdot - gdot_hat - fdot_d, FAT) | "partial"
@@ -956,13 +961,29 @@ def _gain_vector(v: Any, p: str, m: int, allow_auto: bool) -> Any:
     return as_nonneg(v, p)
 
 
+def _lambda_min(v: Any, p: str, m: int) -> Any:
+    """``controller.lambda_min``: a number > 0 [kg], one > 0 per task axis, or ``"auto"``."""
+    if isinstance(v, str):
+        if v != "auto":
+            raise ConfigError(p, f"got {show(v)}; expected a number > 0, an array with one "
+                              "per task axis, or \"auto\"")
+        return v
+    if isinstance(v, list):
+        vals = as_float_list(v, p, m)
+        for i, x in enumerate(vals):
+            as_positive(x, join(p, i))
+        return vals
+    return as_positive(v, p)
+
+
 def _controller(t: Any, m: int) -> ControllerConfig:
     p = "controller"
     t = as_table(t, p)
     kinds = controllers.KINDS
     kind = as_str(t.get("kind", "fat"), join(p, "kind"), kinds)
     allowed = ["kind", "mode", "K", "bandwidth", "K1", "K2", "K3", "delta_z", "loop_gain",
-               "lambda_min", "auto_margin", "auto_radius", "xddot_r", "force_derivative_cutoff",
+               "lambda_min", "auto_bounds", "auto_margin", "auto_radius", "xddot_r",
+               "force_derivative_cutoff",
                "force_feedforward", "integral", "integral_limit", "integral_contact", "posture",
                "singularity", "delay_compensation", *kinds]
     check_keys(t, allowed, p)
@@ -987,7 +1008,9 @@ def _controller(t: Any, m: int) -> ControllerConfig:
         delta_z=_number_or(t.get("delta_z", d.delta_z), join(p, "delta_z"), "sampled"),
         loop_gain=as_float(t.get("loop_gain", d.loop_gain), join(p, "loop_gain"), min=0.0,
                            min_open=True, max=2.0, max_open=True),
-        lambda_min=_number_or(t.get("lambda_min", d.lambda_min), join(p, "lambda_min"), "auto"),
+        lambda_min=_lambda_min(t.get("lambda_min", d.lambda_min), join(p, "lambda_min"), m),
+        auto_bounds=as_str(t.get("auto_bounds", d.auto_bounds), join(p, "auto_bounds"),
+                           ("norm", "per_axis")),
         auto_margin=as_float(t.get("auto_margin", d.auto_margin), join(p, "auto_margin"),
                              min=1.0),
         auto_radius=as_positive(t.get("auto_radius", d.auto_radius), join(p, "auto_radius")),
