@@ -465,7 +465,8 @@ WIPE_ARMS = {
 @pytest.mark.slow
 @pytest.mark.parametrize("arm", sorted(WIPE_ARMS))
 def test_wipe_any_arm_unchanged_on_six_arms(arm):
-    """configs/wipe_any_arm.toml with only [robot] and task.frame changed, automatic gains:
+    """configs/wipe_any_arm.toml with only [robot] and task.frame changed (the robot's gains
+    automatic, the contact target's the config's numbers):
     max force error <= 0.2 N after 0.5 s, no contact loss, no torque saturation, no joint
     speed above the URDF limit, path RMS <= 1 mm (docs/robots.md, "One wipe, every arm")."""
     robot, frame = WIPE_ARMS[arm]
