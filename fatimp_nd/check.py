@@ -346,7 +346,12 @@ def gain_findings(exp: Experiment, parts: Parts) -> list[Finding]:
                                f"omega_n T (omega_n = {wn:.4g} rad/s)",
                                f"x {(0.5 / (wn * T)) ** 2:.3g} (every rate)"))
         if law.mode == "model_based" and wn * T < 1.0 and exp.simulation.dt < T * (1 - 1e-9):
-            out += _zoh_finding(exp, name, T, 1.0 / float(Linv[i, i]), float(K[i]), b, kd, kf,
+            # the axis' scalar gain: K_i for a diagonal K; for a full K (m, m) the one that
+            # gives the axis' apparent mass m_i = 1 / (Lambda^-1)_ii the rate (Lambda^-1 K)_ii
+            # (K = omega Lambda(q0): omega m_i)
+            Ki = (float(K[i]) if K.ndim == 1 else
+                  float(Linv[i] @ K[:, i]) / float(Linv[i, i]))
+            out += _zoh_finding(exp, name, T, 1.0 / float(Linv[i, i]), Ki, b, kd, kf,
                                 ke, q, zz, law)
         if non_cancelling and c1 > 0.0:
             P = lam_max / float(G[i]) * c0 / c1

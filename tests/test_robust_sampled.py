@@ -372,3 +372,29 @@ def test_lownoise_case1_keeps_the_target_under_sensor_noise():
     assert m["failure"] is None
     assert m["x"]["force_max_error"] <= 0.1 and m["x"]["contact_losses"] == 0
     assert m["y"]["position_rms_error"] <= 0.5e-3
+
+
+def test_zoh_check_takes_the_axis_gain_of_a_full_K(monkeypatch):
+    """The automatic full K = omega Lambda(q0) at a control period coarser than the plant
+    step (wipe_any_arm at 1 kHz): the zero-order-hold check used to raise a TypeError
+    (float of a matrix row); it now models the axis with its apparent mass m_i =
+    1 / (Lambda^-1)_ii and the gain (Lambda^-1 K)_ii m_i = omega m_i."""
+    import fatimp_nd.check as chk
+
+    raw = _raw("wipe_any_arm.toml")
+    raw["simulation"]["control_dt"] = 1e-3
+    exp = load_raw(raw, "wipe_any_arm.toml")
+    seen = []
+    real = chk._zoh_finding
+
+    def spy(exp_, name, T, m, K, *a):
+        seen.append((m, K))
+        return real(exp_, name, T, m, K, *a)
+
+    monkeypatch.setattr(chk, "_zoh_finding", spy)
+    out = findings(exp)
+    assert all(isinstance(f, Finding) for f in out)
+    assert len(seen) == 1
+    m, K = seen[0]
+    omega = 100.0  # controller.bandwidth "auto" at 1 kHz: min(0.1 / T, 200) 1/s
+    assert K == pytest.approx(omega * m, rel=1e-9)
