@@ -73,8 +73,12 @@ def _filter(raw: dict) -> dict:  # a 500 Hz first-order sensor low-pass (or the 
 def _rate(raw: dict) -> dict:  # the controller at 1 kHz (or the config's slower rate)
     raw = copy.deepcopy(raw)
     raw["simulation"]["control_dt"] = max(1e-3, raw["simulation"].get("control_dt", 0.0))
-    if raw.get("controller", {}).get("delta_z") == "sampled":  # K within the layer's budget
-        raw["controller"]["K"] = 0.4  # [N s/m] (loop_gain lambda_low / T = 1.9 at 1 kHz)
+    r = raw.get("robot", {})
+    finger = "finger" in str(r.get("urdf") or r.get("name") or "")
+    if finger and raw.get("controller", {}).get("delta_z") == "sampled":
+        # the finger's K within the layer's budget (loop_gain lambda_low / T = 1.9 N s/m at
+        # 1 kHz); an arm keeps its own K (per-axis budgets, controller.auto_bounds)
+        raw["controller"]["K"] = 0.4  # [N s/m]
     return raw
 
 
