@@ -159,14 +159,31 @@ def not_blank(img: np.ndarray) -> float:
     return float(np.var(grey - np.median(grey, axis=1, keepdims=True)))
 
 
-#: The animator's clock against the page's own wall clock over 0.8 s, both read inside the
-#: page (a round trip of the DevTools protocol under load is not in the interval): returns
-#: [animator seconds advanced, wall seconds elapsed]. What is left is the animator's frame
-#: quantisation (it advances once per animation frame).
+#: The animator's clock against the page's own wall clock, both read inside the page (a
+#: round trip of the DevTools protocol under load is not in the interval): samples of
+#: [animator time, wall seconds] every 50 ms over 0.8 s. The animation loops (duration
+#: 1 s), so one difference over the whole interval is ambiguous by whole loops when the
+#: page is starved and the timer fires late (a 1.33 s interval read as 0.33 s: rate 0.25
+#: under load); :func:`playback_rate` uses only consecutive samples less than half a loop
+#: apart, whose difference modulo the duration is unambiguous.
 PLAYBACK_JS = """new Promise(done => {
-    const a = viewer.animator.time, wa = performance.now();
-    setTimeout(() => done([viewer.animator.time - a, (performance.now() - wa) / 1000]), 800);
+    const out = [[viewer.animator.time, performance.now() / 1000]];
+    const id = setInterval(() => out.push([viewer.animator.time, performance.now() / 1000]), 50);
+    setTimeout(() => { clearInterval(id); out.push([viewer.animator.time,
+                                                    performance.now() / 1000]); done(out); }, 800);
 })"""
+
+
+def playback_rate(samples, duration: float) -> tuple[float, float]:
+    """Simulated seconds per wall second from [animator time, wall s] samples of a looping
+    animation, over the consecutive pairs less than duration / 2 apart in wall time; and
+    the wall time those pairs cover [s]."""
+    adv = wall = 0.0
+    for (a0, w0), (a1, w1) in zip(samples, samples[1:], strict=False):
+        if 0.0 < w1 - w0 < 0.5 * duration:
+            adv += (a1 - a0) % duration
+            wall += w1 - w0
+    return (adv / wall if wall > 0.0 else float("nan")), wall
 
 
 def skin_fraction(img: np.ndarray) -> float:
@@ -187,9 +204,10 @@ def test_exported_html_in_chromium(finger_run, tmp_path):
     async def script(call, evaluate):
         await wait_for(evaluate, "document.body.getAttribute('data-fatimp-ready') === '1'")
         n_actions = await evaluate("viewer.animator.actions.length")
-        dt_anim, dt_wall = await evaluate(PLAYBACK_JS)
+        samples = await evaluate(PLAYBACK_JS)
         duration = await evaluate("viewer.animator.duration")
-        rate = (dt_anim % duration) / dt_wall  # simulated s per wall s (speed 1)
+        rate, covered = playback_rate(samples, duration)  # simulated s per wall s (speed 1)
+        assert covered > 0.3, samples  # enough of the interval in unambiguous pairs
         # pause at t = 0.5 s (the finger in contact, the arrow and the trace showing)
         await evaluate("viewer.animator.pause(); viewer.animator.seek(0.5); "
                        "viewer.animator.display_progress(0.5); true")
@@ -282,3 +300,19 @@ def test_live_replay_in_chromium(finger_run):
     assert srv.web_url.endswith("/fatimp/")
     assert "finger_case1" in legend and "desired path" in legend and "k" in legend
     assert all(0.0 <= float(c) <= 1.0 for c in clocks) and clocks[0] != clocks[1]
+
+
+def test_playback_rate_unwraps_only_short_pairs():
+    """The rate estimate of the looping animation (duration 1 s): real time sampled every
+    50 ms gives 1; a late timer (a 0.53 s gap, whose difference 0.53 would read as 0.53 or
+    1.53) is left out rather than misread; a wrap inside a short pair is unwrapped."""
+    d = 1.0
+    w = [0.05 * k for k in range(17)]  # 0 .. 0.8 s
+    samples = [[(0.9 + x) % d, x] for x in w]  # real time, wrapping at t = 0.1 s
+    rate, covered = playback_rate(samples, d)
+    assert rate == pytest.approx(1.0, rel=1e-12) and covered == pytest.approx(0.8)
+    late = [[0.2, 0.0], [0.25, 0.05], [0.78, 0.58], [0.83, 0.63]]  # one 0.53 s gap
+    rate, covered = playback_rate(late, d)
+    assert rate == pytest.approx(1.0, rel=1e-12) and covered == pytest.approx(0.1)
+    half = [[0.0, 0.0], [0.5, 0.25]]  # a pair at twice real time, still unambiguous
+    assert playback_rate(half, d)[0] == pytest.approx(2.0)
