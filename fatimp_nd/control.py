@@ -41,6 +41,7 @@ import pinocchio as pin
 from .controllers.reference import ContactReference
 from .exceptions import ArgumentError
 from .free_space import FreeSpaceTarget
+from .own_workspace import OwnWorkspace
 from .profiles import Profile
 from .robot import RobotModel
 from .task_space import TaskSpace
@@ -146,7 +147,7 @@ class Posture:
     q: np.ndarray | None = None
 
 
-class TaskController:
+class TaskController(OwnWorkspace):
     """FAT adaptive impedance control (or a baseline) in task space.
 
     Args:
@@ -161,7 +162,16 @@ class TaskController:
         law: the inner law.
         posture: the null-space posture (None: no posture torque).
         control_dt: controller period [s].
+
+    The law's state and work arrays live in a kernel workspace: a run's once attached
+    (:meth:`attach`), else the controller's own, built from its settings at the first
+    :meth:`step` or read of one of its arrays (``xd``, ``Z``, ``tau``, ``in_contact``, ...;
+    :class:`~fatimp_nd.own_workspace.OwnWorkspace`), again after each :meth:`reset`.
     """
+
+    _ATTACHED = frozenset({"_ws", "xd", "xdot_r", "xddot_r", "Z", "F", "tau", "Lam", "Linv",
+                           "fd", "t_start", "tau_c", "phase", "_q", "_v", "_fm",
+                           "z_integral"})
 
     def __init__(self, robot: RobotModel, task_space: TaskSpace, free_space: FreeSpaceTarget,
                  desired_positions: Sequence[Profile | None], force_axes: Sequence[int],
@@ -204,21 +214,22 @@ class TaskController:
         self.kd_post = posture.kd if posture is not None else np.zeros(nv)
         self.posture_on = nv > m and bool(self.kp_post.any() or self.kd_post.any())
         self._q_post_cfg = posture.q if posture is not None else None
-        self._ws: Workspace  # built by reset() (_standalone), replaced by attach()
         self.reset()
 
     def reset(self) -> None:
         """Back to the state before the run (filters, weights, phases).
 
         The law's state and work arrays live in a kernel workspace
-        (:mod:`fatimp_nd.kernels`), built again from this object's settings at the next
-        :meth:`step` (so a changed setting, e.g. ``posture_on``, takes effect).
+        (:mod:`fatimp_nd.kernels`): the controller leaves the one it is attached to (its
+        own or a run's), and its own is built again from this object's settings at the
+        next :meth:`step` or read of one of its arrays (so a changed setting, e.g.
+        ``posture_on``, takes effect), unless a run attaches its workspace first.
         """
         self.free.reset()
         if self.cref is not None:
             self.cref.reset()
         self._q_post = None if self._q_post_cfg is None else self._q_post_cfg.copy()
-        self._standalone()
+        self._drop()
 
     # ------------------------------------------------------------------ kernels
     def pack(self, lay: Layout) -> None:
@@ -363,7 +374,9 @@ class TaskController:
             self._reference().attach(ws)
 
     def _standalone(self) -> Workspace:
-        """This controller's own workspace (its Data, its reference), built and attached."""
+        """This controller's own workspace (its Data, its reference), built from its
+        settings and attached (at the first use on its own: OwnWorkspace).
+        """
         from .kernels import layout, workspace
 
         lay = layout.Layout()

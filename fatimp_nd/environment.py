@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import ArgumentError
+from .own_workspace import OwnWorkspace
 from .profiles import Profile
 
 
@@ -74,14 +75,18 @@ class Surface:
         return bool(self.tangent_axes) and (self.friction > 0.0 or self.viscous_friction > 0.0)
 
 
-class Environment:
+class Environment(OwnWorkspace):
     """All surfaces of a run; computes the true contact force along each task axis.
 
     The force law is the kernel :func:`fatimp_nd.kernels.plant.env_force` (the one
     source of the law; this class holds its constants): used on its own the
-    environment has a workspace of its own; in a simulation it is attached to the
-    run's (:meth:`pack`, :meth:`attach`), and ``force``, ``xe``, ``ke`` are views of it.
+    environment has a workspace of its own, built at the first :meth:`evaluate` or read
+    of ``force``, ``xe``, ``ke`` (:class:`~fatimp_nd.own_workspace.OwnWorkspace`); in a
+    simulation it is attached to the run's (:meth:`pack`, :meth:`attach`), and
+    ``force``, ``xe``, ``ke`` are views of it.
     """
+
+    _ATTACHED = frozenset({"_ws", "force", "xe", "ke", "_x", "_xdot"})
 
     def __init__(self, surfaces: tuple[Surface, ...], m: int):
         self.surfaces = surfaces
@@ -93,7 +98,6 @@ class Environment:
             if s.has_friction and sorted(s.tangent_axes) != self._tangent:
                 raise ArgumentError("surfaces with friction must share their tangent axes "
                                     f"(got {sorted(s.tangent_axes)} and {self._tangent})")
-        self._own = self._standalone()
 
     # ------------------------------------------------------------ kernels
     def pack(self, lay) -> None:
@@ -134,10 +138,13 @@ class Environment:
         self._x, self._xdot = ws.view("PX"), ws.view("PXDOT")
 
     def detach(self) -> None:
-        """Back on the environment's own workspace (the state stays in the last one)."""
-        self.attach(self._own)
+        """Back on the environment's own workspace (the state stays in the last one; the
+        own one is built now if it was not yet).
+        """
+        self._use_own()
 
     def _standalone(self):
+        """The environment's own workspace, built and attached."""
         from .kernels import layout, workspace
 
         lay = layout.Layout()

@@ -42,13 +42,13 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from .environment import Environment
 from .exceptions import ArgumentError
+from .own_workspace import IwSlot, OwnWorkspace
 from .robot import RobotModel
 from .task_space import TaskSpace
 
@@ -128,7 +128,7 @@ class PlantConfig:
     mujoco: MujocoConfig | None = None
 
 
-class Plant:
+class Plant(OwnWorkspace):
     """The simulated robot (Pinocchio ABA) under its contact force, one step at a time.
 
     Args:
@@ -141,6 +141,12 @@ class Plant:
         delay_steps: transport delay of the torque [plant steps] >= 0.
         time_constant: actuator lag T_a [s] >= 0 (0 = none).
     """
+
+    _ATTACHED = frozenset({"_ws", "_pin", "q", "v", "tau_applied", "tau_friction", "_ring",
+                           "_tau_in", "_tau_tot", "_arm_step", "f"})
+    # the delay line's integer state, in the workspace's iw (before any, in _pre's dict)
+    _head = IwSlot("ACT_HEAD", int)
+    _started = IwSlot("ACT_STARTED", bool)
 
     def __init__(self, robot: RobotModel, task_space: TaskSpace, environment: Environment,
                  dt: float, viscous: np.ndarray | None = None,
@@ -182,12 +188,12 @@ class Plant:
         self._arm_top = self._arm0 + dt * (self.b + self.c * self.inv_eps)
         self._arm = self.model.armature  # a view: writing it changes what ABA adds to M
         # the state (q, v, the actuators' delay line and lag) and the step's numbers live
-        # in a kernel workspace: this plant's own, or a run's once attached
-        self.q, self.v = np.zeros(self.nq), np.zeros(nv)
-        self.tau_applied = np.zeros(nv)
-        self._ring = np.zeros((self.delay + 1, nv))
-        self._ws: Any = None  # the workspace the plant is attached to
-        self._own = self._standalone()
+        # in a kernel workspace: a run's once attached, else this plant's own, built at
+        # the first use on its own (OwnWorkspace); before any, the state is _pre: q, v,
+        # tau_applied, the delay line, the iw slots (what the own workspace is built from)
+        self._pre = (np.zeros(self.nq), np.zeros(nv), np.zeros(nv),
+                     np.zeros((self.delay + 1, nv)), _initial_iw())
+        self._iw = self._pre[4]
 
     # ------------------------------------------------------------ kernels
     def pack(self, lay) -> None:
@@ -197,16 +203,29 @@ class Plant:
         q, v, the task frame and the Data addresses are the driver's (:meth:`_standalone`
         declares them for this plant on its own).
         """
+        self._pack(lay, self._state())
+
+    def _state(self) -> tuple:
+        """The present state (q, v, tau_applied, the delay line, iw): the attached
+        workspace's views, else ``_pre``.
+        """
+        if self._attached():
+            return self.q, self.v, self.tau_applied, self._ring, self._iw
+        return self._pre
+
+    def _pack(self, lay, state: tuple) -> None:
         nv = self.nv
+        _, _, tau_applied, ring, iw = state
+        s = _slots()
         self.env.pack(lay)
-        lay.block("TAUAPP", self.tau_applied)
+        lay.block("TAUAPP", tau_applied)
         lay.set("ACT_ON", int(self.has_actuator))
         lay.set("ACT_DELAY", self.delay)
-        lay.set("ACT_HEAD", self._head)
-        lay.set("ACT_STARTED", int(self._started))
+        lay.set("ACT_HEAD", int(iw[s.ACT_HEAD]))
+        lay.set("ACT_STARTED", int(iw[s.ACT_STARTED]))
         lay.set("ACT_LAG", int(self.time_constant > 0.0))
         lay.sc("ABETA", self.beta)
-        lay.block("ARING", self._ring)
+        lay.block("ARING", ring)
         lay.set("HASFRIC", int(self.has_friction))
         lay.block("PFNB", self._neg_b)
         lay.block("PFNC", self._neg_c)
@@ -245,11 +264,15 @@ class Plant:
         self.ts.rotation = ws.view("RFP")[:9].reshape(3, 3, order="F")
 
     def detach(self) -> None:
-        """Back on the plant's own workspace (the state stays in the last one)."""
-        self.attach(self._own)
+        """Back on the plant's own workspace (the state stays in the last one; the own
+        one, built now if it was not yet, has the state it had before the attach).
+        """
+        self._use_own()
 
     def _standalone(self):
-        """This plant's own workspace: its state, task frame, Data and environment."""
+        """This plant's own workspace: its state (``_pre``), task frame, Data and
+        environment, built and attached.
+        """
         from .kernels import layout, workspace
 
         lay = layout.Layout()
@@ -257,43 +280,29 @@ class Plant:
         for name, v in (("NQ", self.nq), ("NV", nv), ("M", m),
                         ("EUCLID", int(self.euclidean)), ("FDMODE", 1)):
             lay.set(name, v)
-        lay.block("Q", self.q)
-        lay.block("V", self.v)
+        q, v = self._pre[:2]
+        lay.block("Q", q)
+        lay.block("V", v)
         for name in ("TAU", "TAUTOT", "ACCEL"):
             lay.block(name, nv)
         self.ts.pack(lay, "plant")
-        self.pack(lay)
+        self._pack(lay, self._pre)
         keep = self.ts.point(lay, "plant", self.data)
         ws = workspace.Workspace(lay, [keep])
         self.attach(ws)
         return ws
 
-    # the delay line's integer state lives in the workspace's iw (0 before it exists)
-    @property
-    def _head(self) -> int:
-        return 0 if self._ws is None else int(self._iw[_slots().ACT_HEAD])
-
-    @_head.setter
-    def _head(self, x: int) -> None:
-        self._iw[_slots().ACT_HEAD] = int(x)
-
-    @property
-    def _started(self) -> bool:
-        return False if self._ws is None else bool(self._iw[_slots().ACT_STARTED])
-
-    @_started.setter
-    def _started(self, x: bool) -> None:
-        self._iw[_slots().ACT_STARTED] = int(x)
-
     def reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
         """Start state q0 (nq,), v0 (nv,), copied in place; actuators, delay line, armature
         restart.
         """
-        self.q[:] = q0
-        self.v[:] = v0
-        self.tau_applied[:] = 0.0
-        self.tau_friction[:] = 0.0
-        self._ring[:] = 0.0
+        q, v, tau_applied, ring, _ = self._state()
+        q[:] = q0
+        v[:] = v0
+        tau_applied[:] = 0.0
+        if self._attached():  # (its own workspace starts from 0)
+            self.tau_friction[:] = 0.0
+        ring[:] = 0.0
         self._head = 0
         self._started = False
         self._arm[:] = self._arm0
@@ -375,6 +384,12 @@ class Plant:
         self._arm[:] = arm
         return 0.5 * float(self.v @ M @ self.v), float(pin.computePotentialEnergy(
             self.model, d, self.q))
+
+
+def _initial_iw() -> dict[int, int]:
+    """The delay line's integer state at the start, by slot number (``iw`` before any)."""
+    s = _slots()
+    return {s.ACT_HEAD: 0, s.ACT_STARTED: 0}
 
 
 def _slots():

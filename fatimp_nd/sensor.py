@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import ArgumentError
+from .own_workspace import IwSlot, OwnWorkspace
 
 #: the -3 dB frequency of two identical first-order stages is this times theirs
 _PAIR_3DB = math.sqrt(math.sqrt(2.0) - 1.0)
@@ -99,7 +100,7 @@ def delay_steps(delay: float, dt: float) -> int:
     return int(round(delay / dt))
 
 
-class ForceSensor:
+class ForceSensor(OwnWorkspace):
     """The sensor chain of the module docstring for m axes, called every control period.
 
     Args:
@@ -107,8 +108,18 @@ class ForceSensor:
         m: number of task axes.
         dt: the control period T_c [s] (the interval between :meth:`measure` calls).
 
-    Deterministic for a given seed; :meth:`reset` restarts it exactly.
+    Deterministic for a given seed; :meth:`reset` restarts it exactly. The state lives
+    in a run's workspace once attached, else in the sensor's own, built at the first
+    :meth:`measure` or read of ``out`` (:class:`~fatimp_nd.own_workspace.OwnWorkspace`);
+    until then in ``_pre``, the state the own workspace is built from.
     """
+
+    _ATTACHED = frozenset({"_ws", "_f", "out", "_y1", "_y2", "_held", "_ring"})
+    # the chain's integer state, in the workspace's iw (before any, in _pre's dict)
+    _first = IwSlot("SENS_FIRST", bool)
+    _calls = IwSlot("SENS_CALLS", int)  # control periods seen
+    _samples = IwSlot("SENS_SAMPLES", int)  # samples taken
+    _head = IwSlot("SENS_HEAD", int)  # ring slot of the newest output
 
     def __init__(self, cfg: SensorConfig, m: int, dt: float):
         if cfg.order not in (1, 2):
@@ -133,7 +144,11 @@ class ForceSensor:
         ws = wc / _PAIR_3DB if cfg.order == 2 else wc  # per-stage frequency [rad/s]
         self.alpha = 1.0 if cfg.cutoff == 0.0 else 1.0 - math.exp(-ws * self.sample_dt)
         self._noise = np.zeros((_NOISE_ROWS, m))  # standard normals, drawn ahead in chunks
-        self._own = self._standalone()
+        # the state before any workspace (out, y1, y2, held, ring; the iw slots): what the
+        # own workspace is built from (reset keeps it at the start state)
+        self._pre = (np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m),
+                     np.zeros((self.k_delay + 1, m)), _initial_iw())
+        self._iw = self._pre[5]
         self.reset()
 
     # ------------------------------------------------------------ kernels
@@ -142,23 +157,34 @@ class ForceSensor:
         workspace layout (the kernel :func:`fatimp_nd.kernels.sensor.sensor_measure`).
         The noise buffer (NOISE) is the driver's: it draws the standard normals.
         """
+        self._pack(lay, self._state())
+
+    def _state(self) -> tuple:
+        """The present state: the attached workspace's views, else ``_pre``."""
+        if self._attached():
+            return (self.out, self._y1, self._y2, self._held, self._ring, self._iw)
+        return self._pre
+
+    def _pack(self, lay, state: tuple) -> None:
         cfg, m = self.cfg, self.m
+        out, y1, y2, held, ring, iw = state
+        s = _slots()
         if lay.size("FTRUE") != m:
             lay.block("FTRUE", m)
         lay.set("SENS_IDEAL", int(self.ideal))
-        lay.set("SENS_FIRST", int(self._first))
+        lay.set("SENS_FIRST", int(iw[s.SENS_FIRST]))
         lay.set("SENS_NOISE", int(self.has_noise))
         lay.sc("SBIAS", cfg.bias)
         lay.sc("SSTD", cfg.noise_std)
         lay.sc("SALPHA", self.alpha)
-        lay.block("FMEAS", self.out)
-        lay.block("SY1", self._y1)
+        lay.block("FMEAS", out)
+        lay.block("SY1", y1)
         lay.set("SENS_EXT", int(self.extended))
         lay.set("SENS_EVERY", self.every if self.extended else 1)
-        lay.set("SENS_CALLS", self._calls)
-        lay.set("SENS_SAMPLES", self._samples)
+        lay.set("SENS_CALLS", int(iw[s.SENS_CALLS]))
+        lay.set("SENS_SAMPLES", int(iw[s.SENS_SAMPLES]))
         lay.set("SENS_KDELAY", self.k_delay)
-        lay.set("SENS_HEAD", self._head)
+        lay.set("SENS_HEAD", int(iw[s.SENS_HEAD]))
         lay.set("SENS_ORDER2", int(cfg.order == 2))
         lay.set("SENS_FILT", int(self.has_filter))
         lay.set("SENS_RANGE", int(self.has_range))
@@ -167,9 +193,9 @@ class ForceSensor:
         lay.sc("SRANGE", cfg.range if self.has_range else 0.0)
         lay.sc("SRES", cfg.resolution)
         lay.sc("SDTS", self.sample_dt)
-        lay.block("SY2", self._y2)
-        lay.block("SHELD", self._held)
-        lay.block("SRING", self._ring)
+        lay.block("SY2", y2)
+        lay.block("SHELD", held)
+        lay.block("SRING", ring)
 
     def attach(self, ws) -> None:
         """The output ``out`` and the chain's state become views of ``ws``."""
@@ -184,20 +210,18 @@ class ForceSensor:
         self._ring = ws.view("SRING", (self.k_delay + 1, m))  # (k + 1, m) delayed outputs
 
     def detach(self) -> None:
-        """Back on the sensor's own workspace (the state stays in the last one)."""
-        self.attach(self._own)
+        """Back on the sensor's own workspace (the state stays in the last one; the own
+        one, built now if it was not yet, has the state it had before the attach).
+        """
+        self._use_own()
 
     def _standalone(self):
+        """The sensor's own workspace, built from ``_pre`` and attached."""
         from .kernels import layout, workspace
 
         lay = layout.Layout()
         lay.set("M", self.m)
-        self.out = np.zeros(self.m)
-        self._y1, self._y2, self._held = np.zeros(self.m), np.zeros(self.m), np.zeros(self.m)
-        self._ring = np.zeros((self.k_delay + 1, self.m))
-        self._iw = {_slots().SENS_FIRST: 1, _slots().SENS_CALLS: 0,
-                    _slots().SENS_SAMPLES: 0, _slots().SENS_HEAD: 0}
-        self.pack(lay)
+        self._pack(lay, self._pre)
         lay.ptr("NOISE", self._noise)
         lay.set("NOISE_N", _NOISE_ROWS)
         lay.set("NOISE_K", _NOISE_ROWS)  # empty: the first noisy call draws a chunk
@@ -205,52 +229,16 @@ class ForceSensor:
         self.attach(ws)
         return ws
 
-    # the chain's integer state lives in the workspace's iw
-    @property
-    def _first(self) -> bool:
-        return bool(self._iw[_slots().SENS_FIRST])
-
-    @_first.setter
-    def _first(self, x: bool) -> None:
-        self._iw[_slots().SENS_FIRST] = int(x)
-
-    @property
-    def _calls(self) -> int:
-        """Control periods seen."""
-        return int(self._iw[_slots().SENS_CALLS])
-
-    @_calls.setter
-    def _calls(self, x: int) -> None:
-        self._iw[_slots().SENS_CALLS] = int(x)
-
-    @property
-    def _samples(self) -> int:
-        """Samples taken."""
-        return int(self._iw[_slots().SENS_SAMPLES])
-
-    @_samples.setter
-    def _samples(self, x: int) -> None:
-        self._iw[_slots().SENS_SAMPLES] = int(x)
-
-    @property
-    def _head(self) -> int:
-        """Ring slot of the newest output."""
-        return int(self._iw[_slots().SENS_HEAD])
-
-    @_head.setter
-    def _head(self, x: int) -> None:
-        self._iw[_slots().SENS_HEAD] = int(x)
-
     def reset(self) -> None:
         """Back to the start of a run: reseed the noise, restart filter, hold and delay."""
         self.rng = np.random.default_rng(self.cfg.seed)
-        for a in (self.out, self._y1, self._y2, self._held, self._ring):
+        for a in self._state()[:5]:
             a[...] = 0.0
         self._first = True
         self._calls = 0
         self._samples = 0
         self._head = 0
-        if self._ws is self._own:
+        if self._attached() and self._ws is self._own:
             self._iw[_slots().NOISE_K] = _NOISE_ROWS  # drawn afresh from the new stream
 
     def measure(self, f: np.ndarray) -> np.ndarray:
@@ -274,6 +262,12 @@ class ForceSensor:
 
 #: rows of standard normals a sensor on its own workspace draws at a time
 _NOISE_ROWS = 256
+
+
+def _initial_iw() -> dict[int, int]:
+    """The chain's integer state at the start, by slot number (``iw`` before any)."""
+    s = _slots()
+    return {s.SENS_FIRST: 1, s.SENS_CALLS: 0, s.SENS_SAMPLES: 0, s.SENS_HEAD: 0}
 
 
 def _slots():
