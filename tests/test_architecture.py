@@ -19,7 +19,8 @@ PKG = Path(__file__).resolve().parents[1] / "fatimp_nd"
 LAYERS = [
     {"_version", "safe", "exceptions", "validate", "shipped"},
     {"profiles", "urdf_check", "robot", "task_space", "environment", "sensor", "free_space",
-     "results", "rundir", "plant", "plant_mujoco", "sweepspec", "backends", "servo", "kernels"},
+     "results", "rundir", "plant", "plant_mujoco", "sweepspec", "backends", "servo", "kernels",
+     "own_workspace"},
     {"controllers"},
     {"config", "control", "admittance"},
     {"build"},

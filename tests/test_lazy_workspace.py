@@ -97,7 +97,8 @@ def test_views_exist_after_construction_and_reset(built):
     assert built[n:] == ["TaskController._standalone"]
     ws = ctrl._ws
     assert ctrl.Z.shape == (ctrl.m,) and not ctrl.Z.any() and not ctrl.in_contact.any()
-    assert ctrl.damped_steps == 0 and ctrl.max_condition == 1.0 and ctrl.Lam.shape == (ctrl.m, ctrl.m)
+    assert ctrl.damped_steps == 0 and ctrl.max_condition == 1.0
+    assert ctrl.Lam.shape == (ctrl.m, ctrl.m)
     assert len(built) == n + 1  # later reads use it
     q, v = p.q0, p.v0
     for k in range(1200):  # into contact (scheduled at 0.0833 s)
