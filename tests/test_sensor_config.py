@@ -1,4 +1,5 @@
-"""configs/panda_wipe_sensor.toml and ur5_polish_sensor.toml (issue 9, item 6 on the arms):
+"""configs/panda_wipe_sensor.toml, ur5_polish_sensor.toml and panda_corner_sensor.toml (issue 9,
+item 6 on the arms):
 the arm target under the item-6 conditions that bind (docs/results.md, "A Panda wipe for
 every item-6 condition"), and the linear noise-path model of benchmarks/robustness.py
 against its closed forms."""
@@ -96,3 +97,113 @@ def test_sensor_config_delay_with_compensation_and_1khz():
     _meets_arm_target(_metrics(name, robustness.CONDITIONS["rate_1kHz"](_raw(name))))
     m = _metrics(name, robustness.CONDITIONS["delay_2ms"](_raw(name)))
     assert m["failure"] is not None or m["z"]["force_max_error"] > 1.0
+
+
+# ---- configs/panda_corner_sensor.toml: the design on both force axes ----------------------
+
+CORNER = "panda_corner_sensor.toml"
+
+
+def _corner_axis(raw: dict, axis: str) -> dict:
+    """raw with only ``axis`` force-controlled, for the single-axis noise model (which
+    takes the first force axis)."""
+    raw = robustness._set(raw, [])
+    for name, a in raw["axes"].items():
+        if a.get("control") == "force" and name != axis:
+            a["control"] = "position"
+    return raw
+
+
+def _meets_corner_target(m: dict) -> None:
+    assert m["failure"] is None
+    for ax in ("x", "z"):  # the wall and the table
+        assert m[ax]["force_max_error"] <= 0.2  # [N] over [0.5, end]
+        assert m[ax]["contact_losses"] == 0
+    assert m["path_rms_error"] <= 1e-3  # [m]
+    assert m["orientation_rms_error"] <= 0.01  # [rad]
+    assert m["torque_saturations"] == 0
+
+
+def test_corner_sensor_config_loads_with_the_design_on_both_axes():
+    """Both force axes carry the noise design (b_d 3200, k_d 4000, k_f 48), one 5-term
+    basis; the noise model per axis: c = 4652.8 on both (k_e' 50 kN/m), the FAT loop
+    omega_n = sqrt(c Z.Z k_e / b_d) with Z.Z = 3 and each surface's mean k_e (wall 20,
+    table 25 kN/m)."""
+    raw = _raw(CORNER)
+    exp = config.from_dict(raw, source=CONFIGS / CORNER)
+    force = [a for a in exp.task.axes if a.is_force]
+    assert [a.name for a in force] == ["x", "z"]
+    for a in force:
+        assert (a.contact.b_d, a.contact.k_d, a.contact.k_f) == (3200.0, 4000.0, 48.0)
+    assert raw["fat"]["terms"] == 5 and raw["fat"]["period"] == 2.0
+    b, k, kf, kep = 3200.0, 4000.0, 48.0, 50000.0
+    c = (b * b * (10.0 + 10.0 + 1.0) + k * k * (1.0 + 0.1)) / kep
+    for axis, ke in (("x", 20000.0), ("z", 25000.0)):
+        m = robustness.noise_model(_corner_axis(raw, axis), lam=5.0)
+        assert m["c"] == pytest.approx(c, rel=1e-12)
+        assert m["omega_n"] == pytest.approx(math.sqrt(c * 3 * ke / b), rel=1e-12)
+        assert m["zeta"] == pytest.approx((k / ke + kf) / (2 * math.sqrt(c * 3 * b / ke)),
+                                          rel=1e-12)
+        # panda_corner (b_d 300, k_f 4, 11 terms) carries ~2x the noise on each axis
+        m0 = robustness.noise_model(_corner_axis(_raw("panda_corner.toml"), axis), lam=5.0)
+        assert m0["rms"] > 1.8 * m["rms"]
+        assert 0.03 < m["rms"] < 0.045  # [N]; measured e_n RMS 0.039 (x), 0.040 (z)
+
+
+def test_corner_axes_couple_weakly_through_lambda():
+    """The two force axes' noise paths with the full task-space Lambda(q0) (6 x 6) in the
+    Z loop, (Lambda s + K) Z = d: the 2 x 2 transfer G(s) from the noise on (x, z) to the
+    true force errors. The other axis' noise carries < 5 % of each axis' RMS, and the own
+    part equals the single-axis model with m = 1 / (Lambda^-1)_ii within 3 %."""
+    import numpy as np
+
+    from fatimp_nd.build import build
+    from fatimp_nd.check import lambda_inverse
+
+    raw = _raw(CORNER)
+    exp = config.from_dict(raw, source=CONFIGS / CORNER)
+    Linv = lambda_inverse(build(exp), exp)
+    lam = np.linalg.inv(Linv)  # (6, 6) [kg, kg m, kg m^2]
+    fi = [0, 2]  # task x (wall), z (table)
+    T = raw["simulation"]["control_dt"]
+    K = np.diag(raw["controller"]["K"])
+    wf = 2 * math.pi * raw["controller"]["force_derivative_cutoff"]
+    q, h = raw["fat"]["rates"], (raw["fat"]["terms"] - 1) // 2
+    wb = 2 * math.pi / raw["fat"]["period"]  # [rad/s] the basis' fundamental
+    n = 4000
+    df = 0.5 / T / n
+    s = 2j * math.pi * (np.arange(n) + 0.5) * df  # (n,)
+    kF = 1 / s + sum(s / (s * s + (j * wb) ** 2) for j in range(1, h + 1))
+    P, C, D, B = (np.zeros((n, 2, 2), complex) for _ in range(4))
+    for i, name in enumerate(("x", "z")):
+        con, env = raw["axes"][name]["contact"], raw["axes"][name]["environment"]
+        b, k, kf, kep = con["b_d"], con["k_d"], con["k_f"], con["ke_estimate"]
+        ke = robustness._mean(env["stiffness"])
+        c = (b * b * (q["kxd"] + q["kdd"] + q["kxx"]) + k * k * (q["kx"] + q["kd"])) / kep
+        P[:, i, i], C[:, i, i] = (b * s + k) / ke, kf + c * kF
+        D[:, i, i], B[:, i, i] = kf / b * (1 - wf / (s + wf)) * s, b
+    A = np.linalg.inv(lam[None] * s[:, None, None] + K[None])  # (n, 6, 6)
+    R = B @ A[:, fi][:, :, fi]
+    M = B @ (A @ lam)[:, fi][:, :, fi] @ D
+    G = np.linalg.solve(P + C - M, R - C + M)  # (n, 2, 2)
+    g2 = np.abs(G) ** 2
+    own = 0.2 * np.sqrt(T * 2 * df * g2[:, [0, 1], [0, 1]].sum(0))  # (2,) [N]
+    cross = 0.2 * np.sqrt(T * 2 * df * g2[:, [0, 1], [1, 0]].sum(0))
+    assert np.all(cross < 0.05 * own)  # measured 1.3e-3 / 1.5e-3 N against 0.036 / 0.042
+    for i, axis in enumerate(("x", "z")):
+        single = robustness.noise_model(_corner_axis(raw, axis), lam=1 / Linv[fi[i], fi[i]])
+        assert own[i] == pytest.approx(single["rms"], rel=0.03)
+
+
+@pytest.mark.slow
+def test_corner_sensor_config_nominal_target():
+    """Nominal: measured 0.016 / 0.0065 N (x / z)."""
+    _meets_corner_target(_metrics(CORNER, _raw(CORNER)))
+
+
+@pytest.mark.slow
+def test_corner_sensor_config_noise_target_seed_1():
+    """sigma = 0.2 N on every force axis, seed 1: measured 0.124 / 0.127 N (x / z), no
+    saturated torque; panda_corner under the same noise 0.266 / 0.269 N and 551 saturated
+    samples."""
+    _meets_corner_target(_metrics(CORNER, robustness.CONDITIONS["noise_0.2N"](_raw(CORNER))))
