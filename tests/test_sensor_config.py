@@ -1,8 +1,8 @@
-"""configs/panda_wipe_sensor.toml, ur5_polish_sensor.toml and panda_corner_sensor.toml (issue 9,
-item 6 on the arms):
-the arm target under the item-6 conditions that bind (docs/results.md, "A Panda wipe for
-every item-6 condition"), and the linear noise-path model of benchmarks/robustness.py
-against its closed forms."""
+"""configs/panda_wipe_sensor.toml, ur5_polish_sensor.toml and panda_corner_sensor.toml
+(issue 9, item 6 on the arms): the arm target under the item-6 conditions that bind
+(docs/results.md, "A Panda wipe for every item-6 condition" and "The Panda corner for the
+item-6 conditions"), and the linear noise-path model of benchmarks/robustness.py against
+its closed forms."""
 
 from __future__ import annotations
 
