@@ -274,7 +274,7 @@ def test_live_replay_in_chromium(finger_run):
     async def script(call, evaluate):
         await wait_for(evaluate, "typeof viewer !== 'undefined' && "
                                  "viewer.animator.actions.length > 0")
-        dt_anim, dt_wall = await evaluate(PLAYBACK_JS)
+        samples = await evaluate(PLAYBACK_JS)
         duration = await evaluate("viewer.animator.duration")
         n = await evaluate("viewer.animator.actions.length")
         # the legend and the clock of the HTML export, on the live page too
@@ -284,7 +284,9 @@ def test_live_replay_in_chromium(finger_run):
             clocks.append(await evaluate("document.getElementById('clock').textContent"))
             await asyncio.sleep(0.3)
         img, _ = await screenshot(call)
-        return (dt_anim % duration) / dt_wall, duration, n, img, legend, clocks
+        rate, covered = playback_rate(samples, duration)
+        assert covered > 0.3, samples  # enough of the interval in unambiguous pairs
+        return rate, duration, n, img, legend, clocks
 
     try:
         rate, duration, n, img, legend, clocks = asyncio.run(chrome.session(srv.web_url,
