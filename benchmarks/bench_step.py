@@ -43,6 +43,7 @@ import os
 import platform
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -137,28 +138,20 @@ def timers(exp, duration: float, today: bool = False, python: bool = False,
     fns = {"floor": floor, **{k: step(c) for k, c in runs.items()}}
     if not separate:
         fns["cat"] = cat_only
-    if today:
-        from fatimp_nd.sim import Simulator
-
-        sim = Simulator(short)
-
-        def today_fn() -> float:
+    def whole_run(sim) -> Callable[[], float]:  # Simulator.run, us per step
+        def f() -> float:
             t0 = time.perf_counter()
             sim.run()
             return (time.perf_counter() - t0) / n * 1e6
+        return f
 
-        fns["today"] = today_fn
-    if aba:
+    if today or aba:
         from fatimp_nd.sim import Simulator
 
-        sim_aba = Simulator(_short(exp, duration, forward="aba"))
-
-        def aba_fn() -> float:
-            t0 = time.perf_counter()
-            sim_aba.run()
-            return (time.perf_counter() - t0) / n * 1e6
-
-        fns["today_aba"] = aba_fn
+        if today:
+            fns["today"] = whole_run(Simulator(short))
+        if aba:
+            fns["today_aba"] = whole_run(Simulator(_short(exp, duration, forward="aba")))
     if own_kin:
         from fatimp_nd.sim import Simulator
 
