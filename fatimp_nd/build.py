@@ -27,7 +27,7 @@ import pinocchio as pin
 import fatimp_nd.controllers as controllers
 
 from .admittance import AdmittanceController
-from .config import AxisConfig, ControllerConfig, Experiment
+from .config import AxisConfig, ControllerConfig, Experiment, FrictionCompensation
 from .control import InnerLaw, PhaseSwitch, Posture, TaskController
 from .controllers.reference import ContactReference
 from .environment import Environment, Surface
@@ -869,11 +869,34 @@ def make_controller(exp: Experiment, robot: RobotModel,
         reference.edot_source = cc.xddot_r
     c = exp.contact
     robust = robust_gains(exp, robot, ts) if cc.mode == "robust" else None
+    law = inner_law(cc, ts.m, robust, exp.simulation.control_dt)
+    if cc.friction_compensation is not None:
+        law = replace(law, friction=friction_compensation(cc.friction_compensation, robot))
     return cls(robot, ts, free, [a.desired_position for a in ax], force,
                [_desired_force(ax[i]) for i in force], reference,
                PhaseSwitch(c.detection, c.time, c.threshold, c.blend_time),
-               inner_law(cc, ts.m, robust, exp.simulation.control_dt), posture(exp, robot),
-               exp.simulation.control_dt)
+               law, posture(exp, robot), exp.simulation.control_dt)
+
+
+def friction_compensation(fc: FrictionCompensation, robot: RobotModel
+                          ) -> tuple[np.ndarray, np.ndarray, float]:
+    """(b, c, v_eps) of ``controller.friction_compensation`` on the controller's robot:
+    b = scale (URDF damping + viscous) (nv,) [N m s/rad], c = scale (URDF friction +
+    coulomb) (nv,) [N m], as the plant adds the URDF's (``plant.urdf_dynamics``).
+    """
+    p = "controller.friction_compensation"
+    nv = robot.nv
+    b = _joint_vector(fc.viscous, nv, p + ".viscous")
+    c = _joint_vector(fc.coulomb, nv, p + ".coulomb")
+    if fc.urdf:
+        b = b + np.asarray(robot.model.damping, dtype=float)
+        c = c + np.asarray(robot.model.friction, dtype=float)
+    if not (b.any() or c.any()):
+        raise ConfigError(p, "has nothing to compensate: the controller's URDF has no "
+                          "<dynamics damping friction> on its joints"
+                          + ("" if fc.urdf else " (urdf = false)")
+                          + " and no viscous or coulomb value is given")
+    return fc.scale * b, fc.scale * c, fc.velocity
 
 
 def make_admittance(exp: Experiment, robot: RobotModel) -> AdmittanceController:

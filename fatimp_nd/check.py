@@ -249,6 +249,7 @@ def findings(exp: Experiment, parts: Parts | None = None) -> list[Finding]:
         out += robot_findings(exp, parts)
         out += path_findings(exp, parts)
         out += step_findings(exp, parts)
+        out += friction_findings(exp, parts)
     except (np.linalg.LinAlgError, ValueError, ArithmeticError):
         pass  # a model these numbers cannot be computed on: the run will say more
     return out
@@ -422,6 +423,37 @@ MIN_SIGMA_RATIO = 0.01
 ON_AXIS = 1e-3
 #: samples of the planned path
 PATH_SAMPLES = 200
+
+
+def friction_findings(exp: Experiment, parts: Parts) -> list[Finding]:
+    """``controller.friction_compensation`` above the plant's joint friction: the excess
+    b_hat - b (or c_hat - c) is negative damping on that joint (docs/robots.md, "Joint
+    friction compensation": 20 % too much already diverges on the xArm7 and the Z1).
+    """
+    fr = parts.controller.law.friction
+    if fr is None:
+        return []
+    b_hat, c_hat, _ = fr
+    nv = parts.robot.nv
+    b = np.asarray(getattr(parts.plant, "b", np.zeros(nv)), dtype=float)  # (nv,) [N m s/rad]
+    c = np.asarray(getattr(parts.plant, "c", np.zeros(nv)), dtype=float)  # (nv,) [N m]
+    if b.shape != (nv,) or c.shape != (nv,):
+        return []
+    excess = np.maximum(b_hat - b, 0.0) + np.maximum(c_hat - c, 0.0)
+    if not (excess > 1e-12 * (1.0 + b_hat + c_hat)).any():
+        return []
+    m = parts.robot.model
+    names = [m.names[j.id] for j in list(m.joints)[1:] for _ in range(j.nv)]
+    j = int(np.argmax(excess))
+    why = ("there is no [plant] table: the ideal plant has no joint friction"
+           if exp.plant is None else "the plant's friction is lower")
+    return [Finding("controller.friction_compensation", "friction compensation",
+                    float(excess[j]), 0.0, "", "\"none\", a scale < 1, or a [plant] table "
+                    "with the robot's friction",
+                    line=f"joint '{names[j]}' is compensated for b = {b_hat[j]:.3g} N m s/rad, "
+                    f"c = {c_hat[j]:.3g} N m, the plant has b = {b[j]:.3g}, c = {c[j]:.3g} "
+                    f"({why}); the excess acts as negative damping "
+                    f"({int((excess > 0).sum())} of {nv} joints)")]
 
 
 def robot_findings(exp: Experiment, parts: Parts) -> list[Finding]:

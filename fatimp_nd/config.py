@@ -252,10 +252,33 @@ class ControllerConfig:
     delay_model: str = "extrapolate"  # its force model: "extrapolate" | "fat" | "stiffness"
     delay_cutoff: float = 100.0  # [Hz] "extrapolate": cutoff of the surface signal's derivative
     delay_curvature: float = 0.0  # [Hz] "extrapolate": cutoff of the curvature term (0: off)
+    #: the inner law's joint-friction compensation (model-based law): None (off, the
+    #: default) or a FrictionCompensation
+    friction_compensation: FrictionCompensation | None = None
     options: Mapping[str, Any] = field(default_factory=dict)  # the [controller.<kind>] table
     resolved: Any = None  # that table validated, defaults filled (the kind's Options)
     posture: PostureConfig = field(default_factory=lambda: PostureConfig())
     singularity: SingularityConfig = field(default_factory=lambda: SingularityConfig())
+
+
+@dataclass(frozen=True)
+class FrictionCompensation:
+    """``controller.friction_compensation``: the controller's estimate of the joint
+    friction, tau_f,hat = -scale (b v + c tanh(v / velocity)), compensated by the
+    model-based inner law (kernels.control.inner_law; the plant's law, kernels.friction).
+
+    urdf: take b and c from the controller's URDF ``<dynamics damping friction>``;
+    viscous [N m s/rad | N s/m], coulomb [N m | N]: added to them (one value or nv);
+    velocity [rad/s | m/s]: v_eps of the tanh (larger than the plant's 1e-3 default, so
+    that the estimate never exceeds the plant's Coulomb slope near v = 0); scale [-]:
+    the fraction compensated.
+    """
+
+    urdf: bool = True
+    viscous: tuple[float, ...] | float = 0.0
+    coulomb: tuple[float, ...] | float = 0.0
+    velocity: float = 0.01
+    scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -985,7 +1008,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
                "lambda_min", "auto_bounds", "auto_margin", "auto_radius", "xddot_r",
                "force_derivative_cutoff",
                "force_feedforward", "integral", "integral_limit", "integral_contact", "posture",
-               "singularity", "delay_compensation", *kinds]
+               "singularity", "delay_compensation", "friction_compensation", *kinds]
     check_keys(t, allowed, p)
     d = ControllerConfig()
     for k in kinds:
@@ -995,7 +1018,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
     options = as_table(t.get(kind, {}), join(p, kind))
     dc_delay, dc_model, dc_cutoff, dc_curv = _delay_compensation(t.get("delay_compensation", 0.0),
                                              join(p, "delay_compensation"))
-    return ControllerConfig(
+    cc = ControllerConfig(
         kind=kind,
         mode=as_str(t.get("mode", d.mode), join(p, "mode"),
                     ("model_based", "robust", "admittance")),
@@ -1030,10 +1053,17 @@ def _controller(t: Any, m: int) -> ControllerConfig:
         delay_model=dc_model,
         delay_cutoff=dc_cutoff,
         delay_curvature=dc_curv,
+        friction_compensation=_friction_compensation(t.get("friction_compensation", "none"),
+                                                     join(p, "friction_compensation")),
         options=dict(options),
         posture=_posture(t.get("posture", {}), join(p, "posture")),
         singularity=_singularity(t.get("singularity", {}), join(p, "singularity")),
     )
+    if cc.friction_compensation is not None and cc.mode != "model_based":
+        raise ConfigError(join(p, "friction_compensation"), "compensates the joint friction "
+                          "in the model-based inner law; controller.mode = "
+                          f"\"{cc.mode}\" has no model (set it to \"none\")")
+    return cc
 
 
 #: the longest sensor-delay compensation, in control periods (its ring: nf x (this + 1))
@@ -1124,6 +1154,31 @@ def _per_joint(v: Any, p: str) -> tuple[float, ...] | float:
             as_nonneg(x, join(p, i))
         return vals
     return as_nonneg(v, p)
+
+
+def _friction_compensation(v: Any, p: str) -> FrictionCompensation | None:
+    """``controller.friction_compensation``: "none", "urdf" or a table {urdf = bool,
+    viscous, coulomb (one value or nv, >= 0), velocity > 0, scale in (0, 1.5]}.
+    """
+    if isinstance(v, str):
+        as_str(v, p, ("none", "urdf"))
+        return None if v == "none" else FrictionCompensation()
+    if not isinstance(v, Mapping):
+        raise ConfigError(p, f"got {show(v)}; expected \"none\", \"urdf\" or a table "
+                          "{urdf = true, viscous = N m s/rad, coulomb = N m, velocity = "
+                          "rad/s, scale = fraction}")
+    check_keys(v, ("urdf", "viscous", "coulomb", "velocity", "scale"), p)
+    d = FrictionCompensation()
+    urdf = v.get("urdf", d.urdf)
+    if not isinstance(urdf, bool):
+        raise ConfigError(join(p, "urdf"), f"got {show(urdf)}; expected true or false")
+    return FrictionCompensation(
+        urdf=urdf,
+        viscous=_per_joint(v.get("viscous", d.viscous), join(p, "viscous")),
+        coulomb=_per_joint(v.get("coulomb", d.coulomb), join(p, "coulomb")),
+        velocity=as_positive(v.get("velocity", d.velocity), join(p, "velocity")),
+        scale=as_float(v.get("scale", d.scale), join(p, "scale"), min=0.0, min_open=True,
+                       max=1.5))
 
 
 def _posture(t: Any, p: str) -> PostureConfig:

@@ -110,6 +110,9 @@ class InnerLaw:
         delay_cutoff: ``"extrapolate"``: the cutoff [Hz] of udot's dirty derivative.
         delay_curvature: ``"extrapolate"``: the cutoff [Hz] of the curvature term
             (tau_c (1/w_u - T/2) + tau_c^2/2) u'' (0: off; docs/derivation.md).
+        friction: the joint-friction compensation (model-based law): (b, c, v_eps), b
+            (nv,) [N m s/rad], c (nv,) [N m], v_eps [rad/s]; the law uses nle + b v +
+            c tanh(v / v_eps) in place of nle. None: off.
     """
 
     mode: str
@@ -131,6 +134,7 @@ class InnerLaw:
     delay_model: str = "extrapolate"
     delay_cutoff: float = 100.0
     delay_curvature: float = 0.0
+    friction: tuple[np.ndarray, np.ndarray, float] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -298,6 +302,16 @@ class TaskController(OwnWorkspace):
                                         0.0))  # (m,) [m | rad]
         else:
             lay.set("INTEG", 0)
+        fr = self.law.friction
+        lay.set("CFRIC", int(fr is not None))
+        if fr is not None:  # the friction compensation (kernels.control.inner_law)
+            if self.mode != "model_based":
+                raise ArgumentError("the friction compensation needs the model-based law")
+            b, c, veps = fr
+            lay.block("CFNB", -np.asarray(b, dtype=float))  # (nv,) -b [N m s/rad]
+            lay.block("CFNC", -np.asarray(c, dtype=float))  # (nv,) -c [N m]
+            lay.block("CFT", nv)  # (nv,) [N m]
+            lay.sc("CINVEPS", 1.0 / veps)  # [s/rad]
         kdc = self.law.delay_steps
         lay.set("DCOMP", int(kdc > 0))
         if kdc > 0:  # the sensor-delay compensation (kernels.delay)

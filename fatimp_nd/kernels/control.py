@@ -15,6 +15,7 @@ from .delay import delay_correction
 from .fat import KIND_ID as KIND_FAT
 from .fat import ref_fat
 from .frame import frame_lwa, task_map
+from .friction import friction_joint
 from .jit import kernel, view
 from .linalg import (
     cholesky,
@@ -317,7 +318,13 @@ def z_integral(w, iw, m, kfull):
 
 @kernel
 def inner_law(w, iw):
-    """``TaskController._inner``: F (eq. 25-27), Lambda, posture; tau into TAUCMD."""
+    """``TaskController._inner``: F (eq. 25-27), Lambda, posture; tau into TAUCMD.
+
+    With the friction compensation (CFRIC, model-based only) h = nle - tau_f,hat(v)
+    stands for nle (in F and in the posture torque): tau_f,hat is the controller's
+    estimate of the joint friction torque (kernels.friction), so the law also supplies
+    -tau_f,hat at the joints.
+    """
     m, nv = iw[s.M], iw[s.NV]
     M = view(iw, s.C_M, nv * nv)
     nle = view(iw, s.C_NLE, nv)
@@ -345,9 +352,20 @@ def inner_law(w, iw):
                 w[Li + r * m + c] = acc
                 w[Li + c * m + r] = acc
         lambda_(w, iw, m)
+    cf = iw[s.CFRIC]  # friction compensation: h = nle - tau_f,hat(v) in place of nle
+    cft = iw[s.O_CFT]
+    if cf:
+        ov, nb, nc = iw[s.O_V], iw[s.O_CFNB], iw[s.O_CFNC]
+        inv = w[iw[s.O_SC] + s.S_CINVEPS]
+        for j in range(nv):
+            th, f = friction_joint(w[ov + j], w[nb + j], w[nc + j], inv)
+            w[cft + j] = f
     if iw[s.MODE] == 0:
         for j in range(nv):
-            w[z + j] = nle[j]
+            if cf:
+                w[z + j] = nle[j] - w[cft + j]
+            else:
+                w[z + j] = nle[j]
         forward_solve(w, L, nv, z)
         for r in range(m):
             acc = 0.0
@@ -424,6 +442,8 @@ def inner_law(w, iw):
                 w[t0 + j] = w[dq + j]
         for j in range(nv):
             w[t0 + j] = w[t0 + j] * w[kp + j] - w[kd + j] * w[ov + j] + nle[j]
+            if cf:
+                w[t0 + j] -= w[cft + j]
             w[z + j] = w[t0 + j]
         forward_solve(w, L, nv, z)
         for r in range(m):

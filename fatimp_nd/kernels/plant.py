@@ -21,6 +21,7 @@ import math
 
 from . import slots as s
 from .frame import frame_lwa, task_map
+from .friction import friction_joint
 from .jit import kernel, view
 from .linalg import chol_solve, cholesky, cholesky_diag
 from .profiles import prof_eval
@@ -176,9 +177,8 @@ def joint_friction(w, iw):
     arm, D = iw[s.O_PFARM], iw[s.O_PFD]
     inv = w[iw[s.O_SC] + s.S_PINVEPS]
     for j in range(nv):
-        v = w[ov + j]
-        th = math.tanh(v * inv)
-        w[tf + j] = w[nc + j] * th + w[nb + j] * v
+        th, f = friction_joint(w[ov + j], w[nb + j], w[nc + j], inv)
+        w[tf + j] = f
         w[arm + j] = w[top + j] - th * th * w[dce + j]
         w[D + j] = w[arm + j] - w[a0 + j]
 

@@ -87,6 +87,15 @@ VELMAX
 SC += ("DCWC",)  # predictor: [rad/s] the cutoff of the "extrapolate" model's udot
 SC += ("DCWC2",)  # fingernoise: [rad/s] the cutoff of the "extrapolate" curvature term (0: off)
 
+# friccomp (issue 9): the controller's joint-friction compensation
+# (controller.friction_compensation, model-based inner law). CFRIC = 1 when on; CFNB, CFNC
+# (nv) its -b [N m s/rad] and -c [N m] (the plant's sign convention, kernels.friction);
+# CFT (nv) its friction estimate at the measured v [N m], subtracted from nle's role in
+# the law; SC CINVEPS = 1 / v_eps [s/rad] of its tanh
+SCALARS += ("CFRIC",)
+WBLOCKS += ("CFNB", "CFNC", "CFT")
+SC += ("CINVEPS",)
+
 _i = 0
 for _n in SCALARS:
     globals()[_n] = _i
