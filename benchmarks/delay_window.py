@@ -39,7 +39,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("config", nargs="?", default="configs/finger_case1_lownoise.toml")
     ap.add_argument("--tau", type=float, default=2e-3, help="the window [s]")
-    ap.add_argument("--set", nargs="*", action="extend", default=[], help="config keys, VALUE as TOML")
+    ap.add_argument("--set", nargs="*", action="extend", default=[],
+                    help="config keys, VALUE as TOML")
     ap.add_argument("--noise", action="store_true", help="the noise-induced force error")
     a = ap.parse_args(argv)
     p = Path(a.config)
