@@ -77,7 +77,7 @@ def _gains(changes: dict | None = None) -> tuple[float, float, float]:
 
 
 def test_contact_gains_are_the_noise_design():
-    """The shipped contact target is panda_wipe_sensor.toml's (b_d 3200, k_d 4000, k_f 48,
+    """The shipped contact target is panda_wipe.toml's (b_d 3200, k_d 4000, k_f 48,
     7 terms; contact.bandwidth unused, so absent), and the FAT force-loop noise model
     (benchmarks/robustness.py noise-model, K = 200 Lambda at the auto inner omega) gives
     it omega_n 381 rad/s, zeta 0.49 and 0.042 N predicted RMS for sigma 0.2 N, against
@@ -89,7 +89,7 @@ def test_contact_gains_are_the_noise_design():
     raw = wipe.raw_config("panda")
     con = raw["axes"]["z"]["contact"]
     assert "bandwidth" not in con and raw["fat"]["terms"] == 7
-    sensor = tomllib.loads((REPO / "configs" / "panda_wipe_sensor.toml").read_text())
+    sensor = tomllib.loads((REPO / "configs" / "panda_wipe.toml").read_text())
     for k in ("b_d", "k_d", "k_f"):
         assert con[k] == sensor["axes"]["z"]["contact"][k]
     assert raw["fat"]["terms"] == sensor["fat"]["terms"]
