@@ -98,16 +98,25 @@ def _panda_wipe(mass_scale, integral=None):
     return compute_metrics(tr, exp.metrics.window_start, exp.metrics.window_end)
 
 
+def _meets_arm_target(m: dict) -> bool:
+    """The arm target (issue 9, item 6): no failure, max |f - f_d| <= 0.2 N over the window,
+    no contact loss, path RMS <= 1 mm, orientation RMS <= 0.01 rad."""
+    return (m["failure"] is None and m["z"]["force_max_error"] <= 0.2
+            and m["z"]["contact_losses"] == 0 and m["path_rms_error"] <= 1e-3
+            and m["orientation_rms_error"] <= 0.01)
+
+
 @pytest.mark.slow
 def test_panda_wipe_masses_x1_2_within_target_with_the_shipped_integral_only():
+    """Plant masses x1.2: without the integral the uncompensated gravity torque costs the
+    arm target (former gains b_d 100, 11 terms: joint limit at t = 0.306 s; the shipped
+    slow contact loop no longer diverges but loses contact once and tilts the tool,
+    measured 0.138 N, 1 loss, orientation RMS 0.0107 rad); with it the target holds."""
     m = _panda_wipe(1.2, 0.0)
-    assert m["failure"] is not None  # joint limit at t = 0.306 s
+    assert not _meets_arm_target(m)
     m = _panda_wipe(1.2)
-    assert m["failure"] is None
-    z = m["z"]
-    assert z["force_max_error"] <= 0.2 and z["contact_losses"] == 0  # [N] (measured 0.0800)
-    assert m["path_rms_error"] <= 1e-3  # [m] (measured 2.4e-5)
-    assert m["orientation_rms_error"] <= 0.01  # [rad] (measured 5.0e-4)
+    assert _meets_arm_target(m)
+    z = m["z"]  # measured 0.0648 N, path RMS 2.3e-5 m, orientation RMS 5.0e-4 rad
     assert math.isfinite(z["force_rms_error"])
 
 
