@@ -341,8 +341,8 @@ def test_shipped_delay_config_meets_the_target_under_sensor_noise():
 def test_shipped_arm_delay_config_meets_the_target():
     """configs/panda_wipe_delay2ms.toml (issue 9 item 6 on an arm, the 2 ms sensor delay): max
     force error <= 0.2 N over [0.5, 3] s, no contact loss, path RMS <= 1 mm (measured
-    0.142 N, 0.015 mm); with the former panda_wipe.toml's fast contact loop (b_d = 100 N s/m) and the
-    same compensation it misses it (measured 0.558 N)."""
+    0.142 N, 0.015 mm); with the former panda_wipe.toml's fast contact loop (b_d = 100 N s/m)
+    and the same compensation it misses it (measured 0.558 N)."""
     from fatimp_nd.results import compute_metrics
     from fatimp_nd.sim import simulate
 
