@@ -164,3 +164,24 @@ def test_ur5_polish_robust_meets_the_arm_target():
     assert m["failure"] is None
     assert z["force_max_error"] <= 0.2 and z["contact_losses"] == 0
     assert m["path_rms_error"] <= 1e-3 and m["orientation_rms_error"] <= 0.01
+
+
+@pytest.mark.slow
+def test_ur5_polish_robust_meets_the_arm_target_at_1khz():
+    """The same config with the controller at 1 kHz (robustness.py's rate_1kHz, its own
+    gains) within the arm target (measured 0.0844 N, 0.19 mrad, no saturation); with the
+    paper's case-1 rates (1x, the former ones) and the 1 rad bounds box it diverged
+    (t = 0.71 s): P = (lambda_max / G) c0 / c1 = 3.3 of the load-time check."""
+    raw = _raw("ur5_polish_robust.toml")
+    raw["simulation"]["control_dt"] = 1e-3
+    exp = load_raw(raw, "ur5_polish_robust.toml")
+    m = compute_metrics(simulate(exp), exp.metrics.window_start)
+    z = m["z"]
+    assert m["failure"] is None
+    assert z["force_max_error"] <= 0.2 and z["contact_losses"] == 0
+    assert m["path_rms_error"] <= 1e-3 and m["orientation_rms_error"] <= 0.01
+    raw["fat"]["rates"] = {"kdd": 10.0, "kd": 0.1, "kxd": 10.0, "kx": 1.0, "k": 0.1,
+                           "kxx": 1.0}
+    raw["controller"]["auto_radius"] = 1.0
+    m1 = compute_metrics(simulate(load_raw(raw, "ur5_polish_robust.toml")), 0.5)
+    assert m1["failure"] is not None
