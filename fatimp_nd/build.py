@@ -832,7 +832,7 @@ def inner_law(cc: ControllerConfig, m: int,
                     cc.integral_contact,
                     int(round(cc.delay_compensation / control_dt))
                     if cc.delay_compensation > 0.0 else 0, cc.delay_model, cc.delay_cutoff,
-                    cc.delay_curvature)
+                    cc.delay_curvature, cc.encoder_stiffness, cc.encoder_cutoff)
 
 
 def make_reference(exp: Experiment) -> ContactReference | None:

@@ -252,6 +252,10 @@ class ControllerConfig:
     delay_model: str = "extrapolate"  # its force model: "extrapolate" | "fat" | "stiffness"
     delay_cutoff: float = 100.0  # [Hz] "extrapolate": cutoff of the surface signal's derivative
     delay_curvature: float = 0.0  # [Hz] "extrapolate": cutoff of the curvature term (0: off)
+    #: [N/m] k_c of the encoder feed-forward F_e = s (f_d + k_c HP2(x)) (0: off), and its
+    #: high-passes' cutoff [Hz] (controller.encoder_feedforward)
+    encoder_stiffness: float = 0.0
+    encoder_cutoff: float = 0.0
     options: Mapping[str, Any] = field(default_factory=dict)  # the [controller.<kind>] table
     resolved: Any = None  # that table validated, defaults filled (the kind's Options)
     posture: PostureConfig = field(default_factory=lambda: PostureConfig())
@@ -985,7 +989,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
                "lambda_min", "auto_bounds", "auto_margin", "auto_radius", "xddot_r",
                "force_derivative_cutoff",
                "force_feedforward", "integral", "integral_limit", "integral_contact", "posture",
-               "singularity", "delay_compensation", *kinds]
+               "singularity", "delay_compensation", "encoder_feedforward", *kinds]
     check_keys(t, allowed, p)
     d = ControllerConfig()
     for k in kinds:
@@ -995,6 +999,10 @@ def _controller(t: Any, m: int) -> ControllerConfig:
     options = as_table(t.get(kind, {}), join(p, kind))
     dc_delay, dc_model, dc_cutoff, dc_curv = _delay_compensation(t.get("delay_compensation", 0.0),
                                              join(p, "delay_compensation"))
+    ff_mode = as_str(t.get("force_feedforward", d.force_feedforward),
+                     join(p, "force_feedforward"), ("measured", "desired", "none"))
+    enc_k, enc_fc = _encoder_feedforward(t.get("encoder_feedforward"),
+                                         join(p, "encoder_feedforward"), ff_mode)
     return ControllerConfig(
         kind=kind,
         mode=as_str(t.get("mode", d.mode), join(p, "mode"),
@@ -1019,8 +1027,7 @@ def _controller(t: Any, m: int) -> ControllerConfig:
         force_derivative_cutoff=as_positive(
             t.get("force_derivative_cutoff", d.force_derivative_cutoff),
             join(p, "force_derivative_cutoff")),
-        force_feedforward=as_str(t.get("force_feedforward", d.force_feedforward),
-                                 join(p, "force_feedforward"), ("measured", "desired", "none")),
+        force_feedforward=ff_mode,
         integral=as_nonneg(t.get("integral", d.integral), join(p, "integral")),
         integral_limit=_gain_vector(t.get("integral_limit", d.integral_limit),
                                     join(p, "integral_limit"), m, False),
@@ -1030,10 +1037,29 @@ def _controller(t: Any, m: int) -> ControllerConfig:
         delay_model=dc_model,
         delay_cutoff=dc_cutoff,
         delay_curvature=dc_curv,
+        encoder_stiffness=enc_k,
+        encoder_cutoff=enc_fc,
         options=dict(options),
         posture=_posture(t.get("posture", {}), join(p, "posture")),
         singularity=_singularity(t.get("singularity", {}), join(p, "singularity")),
     )
+
+
+def _encoder_feedforward(v: Any, p: str, ff_mode: str) -> tuple[float, float]:
+    """``controller.encoder_feedforward``: a table ``{stiffness = k_c [N/m], cutoff = Hz}``
+    (k_c >= 0, 0 = off; cutoff > 0), only with ``force_feedforward = "desired"``;
+    (k_c, cutoff) or (0, 0) when absent.
+    """
+    if v is None:
+        return 0.0, 0.0
+    t = as_table(v, p)
+    check_keys(t, ("stiffness", "cutoff"), p, required=("stiffness", "cutoff"))
+    k = as_nonneg(t["stiffness"], join(p, "stiffness"))
+    fc = as_positive(t["cutoff"], join(p, "cutoff"))
+    if k > 0.0 and ff_mode != "desired":
+        raise ConfigError(p, f"needs controller.force_feedforward = \"desired\" (got "
+                          f"\"{ff_mode}\"): it adds the contact force's fast part to F_e = s f_d")
+    return k, fc
 
 
 #: the longest sensor-delay compensation, in control periods (its ring: nf x (this + 1))

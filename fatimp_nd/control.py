@@ -110,6 +110,10 @@ class InnerLaw:
         delay_cutoff: ``"extrapolate"``: the cutoff [Hz] of udot's dirty derivative.
         delay_curvature: ``"extrapolate"``: the cutoff [Hz] of the curvature term
             (tau_c (1/w_u - T/2) + tau_c^2/2) u'' (0: off; docs/derivation.md).
+        encoder_stiffness: k_c [N/m] of the encoder feed-forward (``force_feedforward =
+            "desired"`` only): F_e = s (f_d + k_c HP2(x)) on the force axes, HP2 =
+            (s / (s + w_c))^2 (0: off; kernels.control.encoder_feedforward).
+        encoder_cutoff: its w_c / (2 pi) [Hz].
     """
 
     mode: str
@@ -131,6 +135,8 @@ class InnerLaw:
     delay_model: str = "extrapolate"
     delay_cutoff: float = 100.0
     delay_curvature: float = 0.0
+    encoder_stiffness: float = 0.0
+    encoder_cutoff: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -284,6 +290,12 @@ class TaskController(OwnWorkspace):
         lay.set("LAYER", int(self.sampled_layer))  # delta_i = K_s,i / g_i
         lay.block("INVG", self._inv_g if self.sampled_layer else m)
         lay.set("FFMODE", FORCE_FEEDFORWARD.index(self.force_ff))
+        ek = self.law.encoder_stiffness
+        lay.set("XHPON", int(ek > 0.0 and nf > 0))
+        if ek > 0.0 and nf > 0:  # the encoder feed-forward (kernels.control.encoder_feedforward)
+            lay.block("XHP", 2 * nf)  # (nf, 2) [m] the two low-pass states of x
+            lay.sc("XHPK", ek)  # [N/m]
+            lay.sc("XHPA", 1.0 - math.exp(-2.0 * math.pi * self.law.encoder_cutoff * self.dt))
         if self.law.integral > 0.0:  # the integral action on Z (kernels z_integral)
             KI = self.law.integral * K  # (m,) or (m, m) [N/m | N m/rad]
             kii = np.diag(KI) if KI.ndim == 2 else KI  # (m,)

@@ -316,6 +316,28 @@ def z_integral(w, iw, m, kfull):
 
 
 @kernel
+def encoder_feedforward(w, iw):
+    """``controller.encoder_feedforward``: F_i += s k_c HP2(x_i) on each force axis i, HP2 =
+    (s / (s + w_c))^2 (two first-order high-passes, each low-pass state x_j stepped by
+    XHPA = 1 - exp(-w_c T) per control period: HP2(x) = x - 2 x_1 + x_2); in free space
+    (s = 0) the states follow x, so the term starts at 0 at the contact.
+    """
+    fil, sbl, cx, st = iw[s.IO_FIL], iw[s.O_SBL], iw[s.O_CX], iw[s.O_XHP]
+    F = iw[s.O_F]
+    sc = iw[s.O_SC]
+    kc, a = w[sc + s.S_XHPK], w[sc + s.S_XHPA]
+    for k in range(iw[s.NF]):
+        x = w[cx + iw[fil + k]]
+        x1, x2 = st + 2 * k, st + 2 * k + 1
+        if w[sbl + k] <= 0.0:
+            w[x1] = x
+            w[x2] = x
+        w[F + iw[fil + k]] += w[sbl + k] * kc * (x - 2.0 * w[x1] + w[x2])
+        w[x2] += (w[x1] - w[x2]) * a
+        w[x1] += (x - w[x1]) * a
+
+
+@kernel
 def inner_law(w, iw):
     """``TaskController._inner``: F (eq. 25-27), Lambda, posture; tau into TAUCMD."""
     m, nv = iw[s.M], iw[s.NV]
@@ -402,6 +424,8 @@ def inner_law(w, iw):
         fil, sbl, fd = iw[s.IO_FIL], iw[s.O_SBL], iw[s.O_FD]
         for k in range(iw[s.NF]):
             w[F + iw[fil + k]] += w[sbl + k] * w[fd + k]
+        if iw[s.XHPON]:  # + s k_c HP2(x): the contact's fast force from the encoders
+            encoder_feedforward(w, iw)
     elif ffm == 0 and iw[s.DCOMP]:  # the measured F_e with the delay correction
         fil, dco = iw[s.IO_FIL], iw[s.O_DCORR]
         for k in range(iw[s.NF]):

@@ -78,6 +78,13 @@ SCALARS += ("DCOMP", "DC_K", "DC_HEAD", "DC_MODE")
 IBLOCKS += ("DCON",)
 WBLOCKS += ("DCRING", "DCORR", "DCROT", "DCUF")
 
+# finger6 (issue 9, item 6): the encoder stiffness feed-forward (controller.encoder_feedforward):
+# XHPON = 1 when on; XHP (2 nf) the two low-pass states of x per force axis [m] (HP2(x) =
+# x - 2 x1 + x2); SC XHPK its stiffness k_c [N/m], XHPA the per-period low-pass step
+# 1 - exp(-w_c T)
+SCALARS += ("XHPON",)
+WBLOCKS += ("XHP",)
+
 #: float scalars in the SC block of w
 SC = tuple("""
 DT PDT WC THRESH TSCHED BLEND DETR TINY CONDMAX SDAMPING MAXCOND WB ZZ LEAK MAXNORM
@@ -86,6 +93,7 @@ VELMAX
 """.split())
 SC += ("DCWC",)  # predictor: [rad/s] the cutoff of the "extrapolate" model's udot
 SC += ("DCWC2",)  # fingernoise: [rad/s] the cutoff of the "extrapolate" curvature term (0: off)
+SC += ("XHPK", "XHPA")  # finger6: the encoder feed-forward's k_c [N/m] and low-pass step
 
 _i = 0
 for _n in SCALARS:
