@@ -71,14 +71,10 @@ def _filter(raw: dict) -> dict:  # a 500 Hz first-order sensor low-pass (or the 
 
 
 def _rate(raw: dict) -> dict:  # the controller at 1 kHz (or the config's slower rate)
+    # every config runs with its own gains (the robust finger configs' K = 0.4 N s/m fits
+    # the sampled layer's budget loop_gain lambda_low / T = 1.9 N s/m at 1 kHz)
     raw = copy.deepcopy(raw)
     raw["simulation"]["control_dt"] = max(1e-3, raw["simulation"].get("control_dt", 0.0))
-    r = raw.get("robot", {})
-    finger = "finger" in str(r.get("urdf") or r.get("name") or "")
-    if finger and raw.get("controller", {}).get("delta_z") == "sampled":
-        # the finger's K within the layer's budget (loop_gain lambda_low / T = 1.9 N s/m at
-        # 1 kHz); an arm keeps its own K (per-axis budgets, controller.auto_bounds)
-        raw["controller"]["K"] = 0.4  # [N s/m]
     return raw
 
 
@@ -247,10 +243,10 @@ def scenario_text(base: str, cond: str) -> str:
                          r"control_dt = 1e-3  # [s] 1 kHz controller (the condition)", txt)
         if n != 1:
             raise ValueError(f"{base}: no control_dt line")
-        if raw["controller"].get("delta_z") == "sampled":  # K must fit the layer's budget
-            k_line = ("K = 0.4                   # [N s/m] below the sampled layer's budget "
-                      "loop_gain lambda_low / T = 1.9 N s/m at 1 kHz")
-        elif "finger" in SCENARIO_BASES[base]:  # the inner loop within the rate
+        # the paper configs' K (16) diverges at 1 kHz; the robust bases run their own K
+        # (0.4 N s/m, within the sampled layer's 1 kHz budget), the arms theirs
+        sampled = raw["controller"].get("delta_z") == "sampled"
+        if "finger" in SCENARIO_BASES[base] and not sampled:  # the inner loop within the rate
             k_line = ("K = 2.5                   # [N s/m] the inner loop within 1 kHz: "
                       "rho(T Lambda^-1 K) = 0.86 (the shipped 16 gives 5.5 and diverges "
                       "in free space at t = 0.005 s for every kind)")
