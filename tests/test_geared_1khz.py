@@ -27,7 +27,9 @@ RATES = {"kdd": 10.0, "kd": 0.1, "kxd": 10.0, "kx": 1.0, "k": 0.1, "kxx": 1.0}  
 #: the best geared 1 kHz design of docs/results.md (K [N s/m], b_d [N s/m], k_f, rates x2)
 D2 = ["robot.armature=[2e-3,2e-3]", "simulation.dt=1e-4", "simulation.control_dt=1e-3",
       "controller.K=300.0", "axes.x.contact.b_d=800.0", "axes.x.contact.k_f=16.0",
-      "fat.rates={kdd=20.0,kd=0.2,kxd=20.0,kx=2.0,k=0.2,kxx=2.0}"]
+      "fat.rates={kdd=20.0,kd=0.2,kxd=20.0,kx=2.0,k=0.2,kxx=2.0}",
+      # D2 was measured before the base took the encoder feed-forward (finger6): off here
+      "controller.encoder_feedforward={stiffness=0.0,cutoff=160.0}"]
 LAM = 1.5  # [kg] Lambda_xx along case 1's path, 1.24-1.69 kg (test below)
 SIGMA, T = 0.2, 1e-3  # [N] per sample, [s]
 
