@@ -29,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from fatimp_nd import profiles
+from fatimp_nd.check import sampled_fat_loop
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,6 +81,30 @@ def case1(T: float) -> list[dict]:
     return rows
 
 
+KCS = (0.0, 2000.0, 2500.0, 4000.0, 7000.0, 8000.0)  # [N/m] encoder feed-forward k_c
+
+
+def sampled(T: float, name: str = "finger_case1_delay2ms.toml", kcs=KCS) -> list[dict]:
+    """The linearised sampled force loop (:func:`fatimp_nd.check.sampled_fat_loop`: the
+    model-based law, F_e = f_d, ``xddot_r = "model"``, the FAT estimators' integral, exact
+    hold) of the config's gains at each case-1 path point (m_x, k_e of :func:`case1`) for
+    each encoder feed-forward k_c (the config's cutoff): its spectral radius (< 1 stable)."""
+    raw = tomllib.loads((ROOT / "configs" / name).read_text())
+    c, ctl = raw["axes"]["x"]["contact"], raw["controller"]
+    rates = {k: float(v) for k, v in raw["fat"]["rates"].items()}
+    zz = 1.0 + (int(raw["fat"]["terms"]) - 1) // 2
+    wcx = 2.0 * math.pi * float(ctl["encoder_feedforward"]["cutoff"])
+    K = float(ctl["K"])
+    rows = []
+    for r in case1(T):
+        rho = [sampled_fat_loop(T, r["m_x_g"] * 1e-3, r["ke"], K, float(c["b_d"]),
+                                float(c["k_d"]), float(c["k_f"]), float(c["ke_estimate"]),
+                                rates, zz, 1.0, "model", "desired", 0, (kc, wcx))
+               for kc in kcs]
+        rows.append({"t": r["t"], "rho": rho})
+    return rows
+
+
 def case2(T: float) -> dict:
     xe, ke, fd, yd, tc = _profiles("finger_case2.toml")
     ts = 0.25333  # [s] the printed step (finger_case2.toml, x_e's second segment)
@@ -107,6 +132,11 @@ def main(argv=None) -> int:
     for r in case1(a.T):
         mark = " (>= pi)" if r["omegaT"] >= math.pi else ""
         print(f"| {r['t']:.2f} | {r['m_x_g']:.2f} | {r['ke']:.0f} | {r['omegaT']:.2f}{mark} |")
+    print("\nsampled loop, finger_case1_delay2ms's gains, spectral radius per k_c [N/m]")
+    print("| t [s] | " + " | ".join(f"{k:g}" for k in KCS) + " |")
+    print("|---:|" + "---:|" * len(KCS))
+    for r in sampled(a.T):
+        print(f"| {r['t']:.2f} | " + " | ".join(f"{x:.4f}" for x in r["rho"]) + " |")
     c = case2(a.T)
     print(f"\ncase 2 step at t_s = {c['t_s']} s: x_e jumps {c['step_mm']:.2f} mm towards the "
           f"finger, k_e = {c['ke']:.0f} N/m, f_d = {c['fd']:.1f} N, m_x = {c['m_x_g']:.2f} g, "

@@ -202,7 +202,7 @@ def _zoh_plant(T: float, m: float, ke: float, substeps: int) -> tuple[np.ndarray
 def sampled_fat_loop(T: float, m: float, ke: float, K: float, b: float, kd: float,
                      kf: float, ke_est: float, rates: dict, zz: float, wc: float,
                      edot: str = "filtered", feedforward: str = "measured",
-                     substeps: int = 0) -> float:
+                     substeps: int = 0, encoder: tuple[float, float] = (0.0, 0.0)) -> float:
     """Spectral radius of one force axis' linearised sampled loop: the model-based inner law
     (eq. 25-27, exact model) with the FAT contact target (eq. 31) and its estimators (eq. 20)
     on a mass m [kg] against a spring ke [N/m], controller period T [s] with a zero-order hold.
@@ -212,16 +212,21 @@ def sampled_fat_loop(T: float, m: float, ke: float, K: float, b: float, kd: floa
     a2 = -(q_kxd + q_kdd + q_kxx) b_d Z.Z; the slow basis rotation and dke_hat frozen at 0;
     the neutral direction of the two estimates is left out). ``edot``: ``"filtered"``,
     ``"model"``, ``"partial"``, ``"zero"`` (controller.xddot_r); ``feedforward``: F_e.
-    ``substeps``: the plant (:func:`_zoh_plant`). < 1 is stable.
+    ``substeps``: the plant (:func:`_zoh_plant`). ``encoder``: (k_c [N/m], w_c [rad/s]) of
+    ``controller.encoder_feedforward``, F += k_c HP2(x) with its two low-pass states (x_1,
+    x_2) appended to the state (k_c = 0: off, the 4-state loop). < 1 is stable.
     """
     Phi, Gam = _zoh_plant(T, m, ke, substeps)
+    kc, wcx = encoder
+    n = 6 if kc > 0.0 else 4
+    ax = 1.0 - math.exp(-wcx * T) if kc > 0.0 else 0.0
     a_f = min(wc * T, 1.0)
     a1 = -(rates["kx"] + rates["kd"]) * kd * zz
     a2 = -(rates["kxd"] + rates["kdd"] + rates["kxx"]) * b * zz
     ike = 1.0 / ke_est
-    A = np.zeros((4, 4))
-    for j in range(4):
-        x, v, fl, th = np.eye(4)[j]
+    A = np.zeros((n, n))
+    for j in range(n):
+        x, v, fl, th = np.eye(n)[j][:4]
         e = ke * x
         g, gd = a1 * th, a2 * th
         xr = -(kd * x - (b * gd + kd * g) * ike + kf * e) / b
@@ -232,6 +237,11 @@ def sampled_fat_loop(T: float, m: float, ke: float, K: float, b: float, kd: floa
             od = -(b * a2 + kd * a1) * e * ike  # d/dt of Omega's estimates: Wdot.Z
             xrr = -(kd * v + od + kf * edf) / b
         F = m * xrr + (e if feedforward == "measured" else 0.0) - K * (v - xr)
+        if n == 6:
+            x1, x2 = np.eye(n)[j][4:]
+            F += kc * (x - 2.0 * x1 + x2)
+            A[4, j] = x1 + ax * (x - x1)
+            A[5, j] = x2 + ax * (x1 - x2)
         A[:2, j] = Phi @ np.array([x, v]) + Gam * F
         A[2, j] = fl + a_f * (e - fl)
         A[3, j] = th + T * e
@@ -393,8 +403,10 @@ def _zoh_finding(exp: Experiment, name: str, T: float, m: float, K: float, b: fl
     wc = 2.0 * math.pi * exp.controller.force_derivative_cutoff
     ff = law.force_feedforward
 
+    enc = (law.encoder_stiffness, 2.0 * math.pi * law.encoder_cutoff)
+
     def rho(kd_: float, edot_: str) -> float:
-        return sampled_fat_loop(T, m, ke, K, b, kd_, kf, ke, q, zz, wc, edot_, ff)
+        return sampled_fat_loop(T, m, ke, K, b, kd_, kf, ke, q, zz, wc, edot_, ff, encoder=enc)
 
     r = rho(kd, edot)
     if not r >= 1.0:

@@ -151,3 +151,19 @@ def test_robust_case1_runs_1khz_with_its_own_gains():
     0.0483 N at 1 kHz, 0.0478 N at 10 kHz)."""
     assert _meets(_run("finger_case1_robust.toml", "rate_1kHz"))
     assert _meets(_run("finger_case1_robust.toml"))
+
+
+def test_sampled_loop_with_the_encoder_term():
+    """check.sampled_fat_loop's ``encoder`` (k_c, w_c): off = the 4-state loop bit for bit;
+    at case 1's t = 0.2 s (m_x 3.14 g, k_e 34.9 kN/m, omega T = 3.33 at 1 kHz) the shipped
+    gains' loop has rho 1.04 without the term and 0.999 with k_c >= 2000 N/m."""
+    from fatimp_nd.check import sampled_fat_loop
+
+    rates = {"kdd": 5.0, "kd": 0.05, "kxd": 5.0, "kx": 0.5, "k": 0.05, "kxx": 0.5}
+    args = (1e-3, 3.14e-3, 34946.0, 2.5, 3200.0, 8000.0, 4.0, 5e4, rates, 6, 1.0, "model",
+            "desired", 0)
+    r0 = sampled_fat_loop(*args)
+    assert sampled_fat_loop(*args, encoder=(0.0, 1005.0)) == r0
+    assert 1.03 < r0 < 1.05
+    for kc in (2000.0, 4000.0):
+        assert sampled_fat_loop(*args, encoder=(kc, 2 * math.pi * 160.0)) < 1.0
