@@ -501,7 +501,7 @@ def main(argv=None) -> int:
     a1.add_argument("configs", nargs="*", type=Path)
     a1.add_argument("--conditions", nargs="*", default=list(CONDITIONS))
     a1.add_argument("--jobs", type=int, default=1)
-    a1.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+    a1.add_argument("--set", nargs="*", action="extend", default=[], metavar="KEY=VALUE",
                     help="config keys to set first (VALUE as TOML), e.g. plant.mass_scale=1.2")
     a2 = sub.add_parser("scenarios")
     a2.add_argument("--check", action="store_true")
@@ -511,7 +511,7 @@ def main(argv=None) -> int:
     a3.add_argument("--table-only", action="store_true", help="re-read margins.jsonl")
     a4 = sub.add_parser("noise-model")
     a4.add_argument("config", type=Path)
-    a4.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
+    a4.add_argument("--set", nargs="*", action="extend", default=[], metavar="KEY=VALUE")
     a4.add_argument("--lam", type=float, default=5.0,
                     help="Lambda [kg] of the force axis (Panda at q0: ~5)")
     a = ap.parse_args(argv)
