@@ -9,7 +9,8 @@ tool's start pose whose height and stiffness vary as in the paper's case 1 (+-4 
 period 2/3 s, k_e = 25 +- 10 kN/m with period 0.5 s), f_d = 20 + 5 sin(2 pi t / 0.5) N
 after a 0.1 s ramp, estimates x_e' 4.4 mm beyond the mean surface and k_e' = 5e4 N/m
 (the finger's case-1 errors), the other five axes held. Contact gains b_d = 100 N s/m,
-k_d = 8000 N/m, k_f = 4 (the torque-level case-1 gains of configs/panda_wipe.toml).
+k_d = 8000 N/m, k_f = 4 (the former torque-level case-1 gains of configs/panda_wipe.toml,
+before stop 22).
 Interfaces:
 
 - ``torque``: ``controller.mode = "model_based"`` at 10 kHz (K = 50 N s/m);
