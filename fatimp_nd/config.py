@@ -273,9 +273,9 @@ class FrictionCompensation:
 
     urdf: take b and c from the controller's URDF ``<dynamics damping friction>``;
     viscous [N m s/rad | N s/m], coulomb [N m | N]: added to them (one value or nv);
-    velocity [rad/s | m/s]: v_eps of the tanh (larger than the plant's 1e-3 default, so
-    that the estimate never exceeds the plant's Coulomb slope near v = 0); scale [-]:
-    the fraction compensated.
+    velocity [rad/s | m/s]: v_eps of the tanh (the plant's default too; a smaller one is
+    a steeper explicit law: measured worse on the xArm7 and Tiago wipes); scale [-]: the
+    fraction compensated.
     """
 
     urdf: bool = True
