@@ -315,12 +315,8 @@ def make_plant(exp: Experiment, robot: RobotModel, ts: TaskSpace, env: Environme
     pc = exp.plant
     if pc is None:
         return Plant(robot, ts, env, dt)
-    nv = robot.nv
-    b = _joint_vector(pc.viscous_friction, nv, "plant.viscous_friction")
-    c = _joint_vector(pc.coulomb_friction, nv, "plant.coulomb_friction")
-    if pc.urdf_dynamics:
-        b = b + np.asarray(robot.model.damping, dtype=float)
-        c = c + np.asarray(robot.model.friction, dtype=float)
+    b, c = joint_friction(robot, pc.viscous_friction, pc.coulomb_friction, pc.urdf_dynamics,
+                          "plant")
     if pc.engine == "mujoco":
         return _mujoco_plant(exp, robot, ts, env, b, c)
     return Plant(robot, ts, env, dt, viscous=b, coulomb=c,
@@ -878,6 +874,24 @@ def make_controller(exp: Experiment, robot: RobotModel,
                law, posture(exp, robot), exp.simulation.control_dt)
 
 
+def joint_friction(robot: RobotModel, viscous: float | Sequence[float],
+                   coulomb: float | Sequence[float], urdf: bool, path: str,
+                   keys: tuple[str, str] = ("viscous_friction", "coulomb_friction")
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(b, c): the joint friction the plant simulates (``[plant]``) or the controller
+    compensates (``controller.friction_compensation``): the given viscous b [N m s/rad]
+    and Coulomb c [N m] (one value or nv), plus the URDF's ``<dynamics damping friction>``
+    of ``robot`` when ``urdf``; (nv,) each. ``path.keys[i]`` names a bad value's key.
+    """
+    nv = robot.nv
+    b = _joint_vector(viscous, nv, f"{path}.{keys[0]}")
+    c = _joint_vector(coulomb, nv, f"{path}.{keys[1]}")
+    if urdf:
+        b = b + np.asarray(robot.model.damping, dtype=float)
+        c = c + np.asarray(robot.model.friction, dtype=float)
+    return b, c
+
+
 def friction_compensation(fc: FrictionCompensation, robot: RobotModel
                           ) -> tuple[np.ndarray, np.ndarray, float]:
     """(b, c, v_eps) of ``controller.friction_compensation`` on the controller's robot:
@@ -885,12 +899,7 @@ def friction_compensation(fc: FrictionCompensation, robot: RobotModel
     coulomb) (nv,) [N m], as the plant adds the URDF's (``plant.urdf_dynamics``).
     """
     p = "controller.friction_compensation"
-    nv = robot.nv
-    b = _joint_vector(fc.viscous, nv, p + ".viscous")
-    c = _joint_vector(fc.coulomb, nv, p + ".coulomb")
-    if fc.urdf:
-        b = b + np.asarray(robot.model.damping, dtype=float)
-        c = c + np.asarray(robot.model.friction, dtype=float)
+    b, c = joint_friction(robot, fc.viscous, fc.coulomb, fc.urdf, p, ("viscous", "coulomb"))
     if not (b.any() or c.any()):
         raise ConfigError(p, "has nothing to compensate: the controller's URDF has no "
                           "<dynamics damping friction> on its joints"

@@ -440,16 +440,18 @@ PATH_SAMPLES = 200
 def friction_findings(exp: Experiment, parts: Parts) -> list[Finding]:
     """``controller.friction_compensation`` above the plant's joint friction: the excess
     b_hat - b (or c_hat - c) is negative damping on that joint (docs/robots.md, "Joint
-    friction compensation": 20 % too much already diverges on the xArm7 and the Z1).
+    friction compensation": 5 % too much already saturates the xArm7's wrist). The plant's
+    b, c are its own (the Pinocchio and the MuJoCo plant both hold them, zero without a
+    ``[plant]`` table).
     """
     fr = parts.controller.law.friction
     if fr is None:
         return []
     b_hat, c_hat, _ = fr
     nv = parts.robot.nv
-    b = np.asarray(getattr(parts.plant, "b", np.zeros(nv)), dtype=float)  # (nv,) [N m s/rad]
-    c = np.asarray(getattr(parts.plant, "c", np.zeros(nv)), dtype=float)  # (nv,) [N m]
-    if b.shape != (nv,) or c.shape != (nv,):
+    b = np.asarray(parts.plant.b, dtype=float)  # (nv,) [N m s/rad]
+    c = np.asarray(parts.plant.c, dtype=float)  # (nv,) [N m]
+    if b.shape != (nv,) or c.shape != (nv,):  # a plant URDF with other joints
         return []
     excess = np.maximum(b_hat - b, 0.0) + np.maximum(c_hat - c, 0.0)
     if not (excess > 1e-12 * (1.0 + b_hat + c_hat)).any():

@@ -274,6 +274,9 @@ class MujocoPlant:
                              np.ascontiguousarray(ts.R[:, ts.idx[rows]].T) if rows
                              else np.zeros((0, 3))))
         arm = np.asarray(robot.model.armature, dtype=float)
+        # (nv,) the joint friction b [N m s/rad], c [N m] (as the Pinocchio plant's b, c)
+        self.b = np.zeros(self.nv) if viscous is None else np.array(viscous, dtype=float)
+        self.c = np.zeros(self.nv) if coulomb is None else np.array(coulomb, dtype=float)
         self.model, names = build_model(
             text, robot, ts.frame, normals, [s.friction for s in surfaces], dt, opts,
             lock_joints, armature=arm, damping=viscous, frictionloss=coulomb)

@@ -143,3 +143,28 @@ def test_compiled_equals_plain_python():
     b = CompiledRun(exp, python=True, **quiet).run()
     for k in a.arrays:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_check_reads_the_mujoco_plants_friction():
+    """The MuJoCo plant holds its b, c too: configs/panda_wipe_mujoco.toml with the Panda
+    URDF's damping in its plant (plant.urdf_dynamics = true) and "urdf" compensation has no
+    finding; scale 1.5 does, and so does the config's own frictionless plant."""
+    pytest.importorskip("mujoco")
+    from fatimp_nd.config import load
+
+    src = ROOT / "configs" / "panda_wipe_mujoco.toml"
+    exp = load(src)
+    raw = dict(exp.raw)
+    raw["controller"] = {**raw["controller"], "friction_compensation": "urdf"}
+    e = from_dict(raw, source=src)
+    assert len(friction_findings(e, build(e))) == 1  # urdf_dynamics = false: b = c = 0
+    raw["plant"] = {**raw["plant"], "urdf_dynamics": True}
+    e = from_dict(raw, source=src)
+    parts = build(e)
+    assert parts.plant.engine == "mujoco"
+    np.testing.assert_array_equal(parts.plant.b, np.asarray(parts.robot.model.damping))
+    assert parts.plant.b.max() > 0.0 and friction_findings(e, parts) == []
+    raw["controller"]["friction_compensation"] = {"scale": 1.5}
+    e = from_dict(raw, source=src)
+    (f,) = friction_findings(e, build(e))
+    assert "the plant's friction is lower" in str(f)
